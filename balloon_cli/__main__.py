@@ -1,0 +1,3 @@
+from balloon_cli.cli import main
+
+main()

@@ -1,0 +1,22 @@
+"""The `balloon` command line: a thin client of the library.
+
+Each command module parses its options, calls one core function and renders
+the result; :mod:`balloon_cli.cli.app` holds the one error funnel.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from balloon_cli.cli.app import app
+
+# Command modules register themselves on `app` when imported.
+from balloon_cli.cli import fit as _fit  # noqa: E402,F401
+from balloon_cli.cli import profile as _profile  # noqa: E402,F401
+
+__all__ = ["app", "main"]
+
+
+def main() -> None:
+    """Console-script entry point."""
+    sys.exit(app())

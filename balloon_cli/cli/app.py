@@ -1,0 +1,56 @@
+"""The Typer application and the one error funnel of the CLI.
+
+Command modules register on :data:`app`. Errors from the core reach
+:meth:`_FunnelGroup.invoke`, the one place where a
+:class:`~balloon_cli.errors.BalloonError` becomes a one-line message on stderr
+and a documented exit code (README "Exit codes").
+"""
+
+from __future__ import annotations
+
+import typer
+from typer.core import TyperGroup
+
+from balloon_cli import __version__
+from balloon_cli.cli import _console
+from balloon_cli.errors import EXIT_ERROR, EXIT_INTERRUPTED, BalloonError
+
+
+class _FunnelGroup(TyperGroup):
+    """Turns library errors and Ctrl-C into one line and an exit code."""
+
+    def invoke(self, ctx):  # type: ignore[override]
+        try:
+            return super().invoke(ctx)
+        except BalloonError as exc:
+            _console.error(str(exc))
+            raise typer.Exit(EXIT_ERROR) from None
+        except KeyboardInterrupt:
+            _console.error("interrupted")
+            raise typer.Exit(EXIT_INTERRUPTED) from None
+
+
+app = typer.Typer(
+    cls=_FunnelGroup,
+    name="balloon",
+    help="Calibrate, deploy and score a colour-balloon tracker for the Arduino Nicla Vision.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"balloon {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                 help="Show the version and exit."),
+) -> None:
+    """Calibrate, deploy and score a colour-balloon tracker for the Arduino Nicla Vision."""

@@ -1,0 +1,55 @@
+"""The one exception tree of balloon.
+
+Core code raises these; the CLI catches :class:`BalloonError` in one place
+(`balloon_cli.cli`) and prints ``balloon: error: <message>`` on one line, with
+the hint that tells the user how to fix it, then exits with :data:`EXIT_ERROR`.
+"""
+
+from __future__ import annotations
+
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_USAGE = 2
+EXIT_THRESHOLD = 3  # reserved: a score below --fail-under
+EXIT_INTERRUPTED = 130
+
+
+class BalloonError(Exception):
+    """Base of every error balloon reports to a user.
+
+    Args:
+        message: what went wrong, naming the file, key or value involved.
+        hint: what to do about it (optional), appended to the one-line message.
+    """
+
+    def __init__(self, message: str, hint: str | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.hint = hint
+
+    def __str__(self) -> str:
+        return f"{self.message} ({self.hint})" if self.hint else self.message
+
+
+class ProfileError(BalloonError):
+    """A profile file is missing, unreadable or fails validation."""
+
+
+class SampleError(BalloonError):
+    """A sample file is missing, unreadable or holds no usable A/B pair."""
+
+
+class FitError(BalloonError):
+    """The colour model cannot be fitted from the given samples."""
+
+
+class OutputError(BalloonError):
+    """An output file cannot be written."""
+
+
+class DeviceError(BalloonError):
+    """The camera cannot be reached, or it answered something unexpected."""
+
+
+class VideoError(BalloonError):
+    """A video or image sequence cannot be read or written."""
