@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
 
 from balloon_cli.errors import FitError
 
@@ -166,6 +165,8 @@ def fit_gaussian(ab: NDArray[np.floating], epsilon: float = 0.2, *, robust: bool
 
 
 def _robust_fit(ab: NDArray[np.float64], epsilon: float) -> GaussianFit:
+    from scipy import stats  # imported here: it costs start-up time for every command
+
     cutoff = float(stats.chi2.ppf(ROBUST_QUANTILE, df=2))
     # A Gaussian truncated at m <= c has covariance Sigma * F4(c) / F2(c).
     shrink = float(stats.chi2.cdf(cutoff, df=4) / stats.chi2.cdf(cutoff, df=2))

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from balloon_cli.calibration import fit_files
@@ -41,8 +42,8 @@ def fit(
     skipped = report.samples.skipped_summary()
     if skipped:
         _console.warn(skipped)
-    table = Table(title=f"colour model → {data['profile']}"
-                        f" ({'created' if data['created'] else 'updated [colour]'})",
+    table = Table(title=escape(f"colour model → {data['profile']}"
+                               f" ({'created' if data['created'] else 'updated [colour]'})"),
                   show_header=False, title_justify="left")
     table.add_column(style="bold")
     table.add_column()

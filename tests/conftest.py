@@ -1,0 +1,64 @@
+"""Shared fixtures: where ../shared is, and a CLI runner with fixed width and no colour."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = (REPO / ".." / "shared").resolve()
+SHARED_DATA = SHARED / "data"
+VECTORS = SHARED / "reference" / "vectors"
+TEST_DATA = Path(__file__).resolve().parent / "data"
+
+# Rich reads these when a console is created or prints: no colour, a fixed width.
+os.environ["NO_COLOR"] = "1"
+os.environ["COLUMNS"] = "120"
+os.environ.pop("FORCE_COLOR", None)
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """../shared/data, or skip: a user's clone has none."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip("../shared/data is not beside this checkout")
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def vectors_dir() -> Path:
+    """../shared/reference/vectors (golden vectors from the firmware's C), or skip."""
+    if not VECTORS.is_dir():
+        pytest.skip("../shared/reference/vectors is not beside this checkout")
+    return VECTORS
+
+
+@dataclass
+class CliResult:
+    exit_code: int
+    stdout: str
+    stderr: str
+    exception: BaseException | None
+
+
+@pytest.fixture
+def cli(monkeypatch: pytest.MonkeyPatch):
+    """Run `balloon ARGS...` in-process; returns exit code, stdout and stderr separately."""
+    from typer.testing import CliRunner
+
+    from balloon_cli.cli import app
+
+    runner = CliRunner()
+
+    def run(*args: str, input: str | None = None) -> CliResult:
+        result = runner.invoke(app, [str(a) for a in args], input=input,
+                               env={"NO_COLOR": "1", "COLUMNS": "120", "TERM": "dumb"})
+        exc = result.exception
+        if isinstance(exc, SystemExit):
+            exc = None
+        return CliResult(result.exit_code, result.stdout, result.stderr, exc)
+
+    return run
