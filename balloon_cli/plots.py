@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from balloon_cli.colour import GaussianFit, ellipse_axes, threshold_m2
 
-#: At most this many samples are drawn as dots; the rest are summarised by the ellipses.
+#: At most this many dropped samples are drawn as crosses.
 MAX_DOTS = 20_000
 
 
@@ -46,26 +46,37 @@ def fit_png(ab: NDArray[np.floating], fit: GaussianFit, threshold: float, title:
     fig = _figure()
     ax = fig.add_subplot()
     ab = np.asarray(ab, dtype=np.float64)
-    index = np.arange(ab.shape[0])
-    if index.size > MAX_DOTS:
-        index = np.sort(np.random.default_rng(0).choice(index, MAX_DOTS, replace=False))
-    kept = fit.kept[index]
-    ax.scatter(ab[index[kept], 0], ab[index[kept], 1], s=4, alpha=0.25, color="tab:green",
-               linewidths=0, label=f"samples (n = {fit.n_samples})")
-    if (~kept).any():
-        ax.scatter(ab[index[~kept], 0], ab[index[~kept], 1], s=8, marker="x", color="tab:red",
-                   linewidths=0.8, label=f"dropped by --robust ({fit.n_dropped})")
     cov = fit.model_covariance
+    major, minor, angle = ellipse_axes(cov)
+    reach = 3.5 * major
+    lo_a, hi_a = fit.mean[0] - reach, fit.mean[0] + reach
+    lo_b, hi_b = fit.mean[1] - reach, fit.mean[1] + reach
+    # Cell means are integers, so many samples coincide: show counts, not dots.
+    from matplotlib.colors import LogNorm
+
+    kept = ab[fit.kept]
+    if np.array_equal(kept, np.round(kept)):  # one bin per integer value
+        bins = [np.arange(math.floor(lo) - 0.5, math.ceil(hi) + 1.5) for lo, hi in
+                ((lo_a, hi_a), (lo_b, hi_b))]
+    else:
+        bins = [np.linspace(lo_a, hi_a, 81), np.linspace(lo_b, hi_b, 81)]
+    *_, image = ax.hist2d(kept[:, 0], kept[:, 1], bins=bins, cmap="Greens", norm=LogNorm(),
+                          cmin=1)
+    fig.colorbar(image, ax=ax, label=f"samples per bin (n = {fit.n_samples})", shrink=0.8)
+    dropped = np.flatnonzero(~fit.kept)
+    if dropped.size:
+        if dropped.size > MAX_DOTS:
+            dropped = np.sort(np.random.default_rng(0).choice(dropped, MAX_DOTS, replace=False))
+        ax.scatter(ab[dropped, 0], ab[dropped, 1], s=10, marker="x", color="tab:red",
+                   linewidths=0.8, label=f"dropped by --robust ({fit.n_dropped})")
     for k in (1, 2, 3):
         _ellipse(ax, fit.mean, cov, k, color="black", linewidth=1.6 - 0.4 * k,
                  label="1, 2, 3σ" if k == 1 else None)
     _ellipse(ax, fit.mean, cov, math.sqrt(threshold_m2(threshold)), color="tab:blue",
              linestyle="--", linewidth=1.4, label=f"confidence = T ({threshold:.3f})")
     ax.plot([fit.mean[0]], [fit.mean[1]], "k+", markersize=10)
-    major, minor, angle = ellipse_axes(cov)
-    reach = 3.5 * major
-    ax.set_xlim(fit.mean[0] - reach, fit.mean[0] + reach)
-    ax.set_ylim(fit.mean[1] - reach, fit.mean[1] + reach)
+    ax.set_xlim(lo_a, hi_a)
+    ax.set_ylim(lo_b, hi_b)
     ax.set_aspect("equal")
     ax.set_xlabel("A (green − / red +)")
     ax.set_ylabel("B (blue − / yellow +)")

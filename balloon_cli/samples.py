@@ -117,7 +117,7 @@ def _parse_legacy(lines: Sequence[str], origin: str, first: int,
 
 
 def _parse_csv(lines: Sequence[str], origin: str, header_lineno: int,
-               skipped: list[int]) -> list[tuple[float, float]]:
+               skipped: list[int]) -> list[tuple[float, float]] | NDArray[np.float64]:
     # Plain comma splitting: sample CSVs hold numbers and bare words, never quoted commas,
     # and a stray quote or NUL in a torn line must make that line junk, not the file.
     header = [h.strip().strip('"').lower() for h in lines[0].split(",")]
@@ -125,6 +125,9 @@ def _parse_csv(lines: Sequence[str], origin: str, header_lineno: int,
         raise SampleError(f"{origin}:{header_lineno}: repeated column in CSV header {header}")
     ia, ib = header.index("a"), header.index("b")
     width = len(header)
+    fast = _parse_csv_fast(lines[1:], width, ia, ib)
+    if fast is not None:
+        return fast
     pairs: list[tuple[float, float]] = []
     for lineno, line in enumerate(lines[1:], start=header_lineno + 1):
         if not line.strip():
@@ -140,6 +143,22 @@ def _parse_csv(lines: Sequence[str], origin: str, header_lineno: int,
             continue
         pairs.append((a, b))
     return pairs
+
+
+def _parse_csv_fast(rows: Sequence[str], width: int, ia: int, ib: int) -> NDArray | None:
+    """numpy's C parser for the common case of a clean file; None sends it to the careful path."""
+    body = "\n".join(rows)
+    n_rows = sum(1 for row in rows if row.strip())
+    if n_rows == 0 or body.count(",") != n_rows * (width - 1):
+        return None
+    try:
+        ab = np.loadtxt(io.StringIO(body), delimiter=",", usecols=(ia, ib), dtype=np.float64,
+                        comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if ab.shape[0] != n_rows or not np.isfinite(ab).all():
+        return None
+    return ab
 
 
 def _looks_like_header(line: str) -> bool:
@@ -173,7 +192,7 @@ def parse_text(text: str, origin: str = "<text>") -> tuple[str, NDArray[np.float
         raise SampleError(f"{origin}:{first + 1}: not a sample file: the first line is neither a "
                           f"CSV header with columns a,b nor (a, b) tuples",
                           hint="a CSV starts with a header line such as: a,b")
-    ab = np.array(pairs, dtype=np.float64).reshape(-1, 2)
+    ab = np.asarray(pairs, dtype=np.float64).reshape(-1, 2)
     return fmt, ab, skipped
 
 

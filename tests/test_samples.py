@@ -149,3 +149,24 @@ def test_property_legacy_pairs_survive_junk_lines(pairs, junk_at):
     fmt, ab, skipped = parse_text("\n".join(lines), "t")
     assert ab.tolist() == [list(p) for p in pairs]
     assert len(skipped) == len(junk_at)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-200, 200, allow_nan=False), st.integers(-128, 127),
+                          st.sampled_from(["left", "center", "right"])), min_size=1, max_size=40),
+       st.booleans())
+def test_property_fast_csv_path_equals_careful_path(rows, with_junk):
+    import balloon_cli.samples as samples
+
+    text = "a,b,side\n" + "".join(f"{a!r},{b},{side}\n" for a, b, side in rows)
+    if with_junk:
+        text += "torn,\n"
+    fast = parse_text(text, "t")
+    original = samples._parse_csv_fast
+    samples._parse_csv_fast = lambda *args: None
+    try:
+        careful = parse_text(text, "t")
+    finally:
+        samples._parse_csv_fast = original
+    np.testing.assert_array_equal(fast[1], careful[1])
+    assert fast[2] == careful[2] == ([len(rows) + 2] if with_junk else [])
