@@ -38,6 +38,8 @@ SCHEMA_VERSION = 1
 FRAMESIZES: dict[str, tuple[int, int]] = {"HQVGA": (240, 160), "QVGA": (320, 240)}
 BOARDS = ("nicla-vision",)
 COLOUR_MODELS = ("gaussian",)
+#: The seed's elongation limit: above OpenMV's [0, 1] range, so it never rejects a blob.
+LEGACY_ELONGATION_MAX = 2.0
 
 Matrix2 = tuple[tuple[float, float], tuple[float, float]]
 
@@ -260,8 +262,10 @@ class Detector:
     aspect_min: float = 0.5
     aspect_max: float = 2.0
     solidity_min: float = 0.4
-    #: OpenMV elongation is in [0, 1]; the seed's 2.0 never rejects anything.
-    elongation_max: float = 2.0
+    #: OpenMV elongation is 1 - roundness, in [0, 1]. 0.8 keeps every balloon blob on the
+    #: labelled Nicla frames (they reach 0.78) and rejects strips more elongated than any solid
+    #: shape the aspect limits admit. The seed's 2.0 (never rejects) needs legacy = true.
+    elongation_max: float = 0.8
     near_radius: float = 20.0
     near_boost: float = 1.8
     lock_boost: bool = True
@@ -289,7 +293,7 @@ class Detector:
             _fail("detector.aspect_min", self.aspect_min,
                   f"must not exceed aspect_max ({self.aspect_max})")
         n("detector.solidity_min", self.solidity_min, lo=0, hi=1)
-        n("detector.elongation_max", self.elongation_max, lo=0)
+        n("detector.elongation_max", self.elongation_max, lo=0, hi=LEGACY_ELONGATION_MAX)
         n("detector.near_radius", self.near_radius, lo=0)
         n("detector.near_boost", self.near_boost, lo=0)
         _check_bool("detector.lock_boost", self.lock_boost)
@@ -336,6 +340,10 @@ class Profile:
     def __post_init__(self) -> None:
         w, h = self.camera.resolution_wh
         d = self.detector
+        if d.elongation_max > 1 and not self.profile.legacy:
+            _fail("detector.elongation_max", d.elongation_max,
+                  "OpenMV elongation is in [0, 1], so a limit above 1 rejects nothing; use a "
+                  "value in [0, 1] (default 0.8), or legacy = true for the seed's 2.0")
         if d.grid_cols > w or d.grid_rows > h:
             _fail("detector.grid_cols" if d.grid_cols > w else "detector.grid_rows",
                   d.grid_cols if d.grid_cols > w else d.grid_rows,
@@ -344,8 +352,12 @@ class Profile:
 
     @classmethod
     def new(cls, name: str, *, legacy: bool = False) -> Profile:
-        """A profile with the seed's defaults and no colour model yet."""
-        return cls(profile=ProfileInfo(name=name, legacy=legacy))
+        """A profile with the seed's defaults and no colour model yet.
+
+        With `legacy`, the detector also keeps the seed's ineffective elongation limit 2.0.
+        """
+        detector = Detector(elongation_max=LEGACY_ELONGATION_MAX) if legacy else Detector()
+        return cls(profile=ProfileInfo(name=name, legacy=legacy), detector=detector)
 
     @property
     def name(self) -> str:

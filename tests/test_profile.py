@@ -30,6 +30,8 @@ def test_defaults_are_the_seed_numbers():
     assert (d.close, d.open, d.pixels_threshold, d.area_threshold, d.merge) == (2, 2, 50, 50, True)
     assert (d.aspect_min, d.aspect_max, d.solidity_min, d.near_radius, d.near_boost) == \
         (0.5, 2.0, 0.4, 20.0, 1.8)
+    assert d.elongation_max == 0.8  # the seed's 2.0 rejects nothing; see legacy below
+    assert P.Profile.new("old", legacy=True).detector.elongation_max == 2.0
     assert d.threshold == pytest.approx(0.35 / 2.7)
     assert (t.dt, t.q, t.r, t.vel_alpha, t.vel_decay, t.pos_smooth_alpha, t.max_cov_trace) == \
         (0.025, 3.0, 10.0, 0.6, 0.98, 0.8, 400.0)

@@ -11,6 +11,8 @@ import sys
 from balloon_cli.cli.app import app
 
 # Command modules register themselves on `app` when imported.
+from balloon_cli.cli import device as _device  # noqa: E402,F401
+from balloon_cli.cli import eval as _eval  # noqa: E402,F401
 from balloon_cli.cli import fit as _fit  # noqa: E402,F401
 from balloon_cli.cli import profile as _profile  # noqa: E402,F401
 

@@ -1,0 +1,138 @@
+"""Commands that talk to the camera: `balloon ports`, `balloon gains`, `balloon sample`,
+`balloon emulate`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from balloon_cli import profile as profiles
+from balloon_cli.cli import _console
+from balloon_cli.cli.app import app
+
+PORT_HELP = ("Serial port or pyserial URL (e.g. /dev/ttyACM0, COM5, emu://nicla?video=clip.mp4). "
+             "Default: $BALLOON_PORT, then auto-detect.")
+
+
+def _open(port: str | None):
+    from balloon_cli.device import open_transport
+
+    return open_transport(port)
+
+
+def _load_or_default(name: str | None) -> profiles.Profile:
+    return profiles.load_named(name) if name else profiles.Profile.new("default")
+
+
+@app.command()
+def ports(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
+    """List connected cameras (Nicla Vision and OpenMV Cams, by USB VID:PID)."""
+    from balloon_cli.device import list_cameras
+
+    cameras = list_cameras()
+    if as_json:
+        _console.out.print_json(json.dumps([
+            {"device": c.device, "board": c.board, "vid": c.vid, "pid": c.pid,
+             "serial_number": c.serial_number, "description": c.description}
+            for c in cameras]))
+        return
+    if not cameras:
+        _console.err.print("no camera found (plug it in with a data USB cable; "
+                           "or try the emulator: balloon emulate)", markup=False)
+        return
+    for c in cameras:
+        _console.out.print(c.describe(), markup=False)
+
+
+@app.command()
+def gains(
+    profile: str = typer.Option(..., "--profile", help="Profile to store the gains in: NAME "
+                                                       "(./profiles/NAME.toml) or a path; created "
+                                                       "if missing."),
+    port: str = typer.Option(None, "--port", "-p", help=PORT_HELP),
+    settle: float = typer.Option(2.0, "--settle", min=0.0, help="Seconds of auto white balance "
+                                                                 "and exposure before freezing."),
+    lock: float = typer.Option(2.0, "--lock", min=0.0, help="Seconds to wait after freezing."),
+    as_json: bool = typer.Option(False, "--json", help="Print the registers as JSON."),
+) -> None:
+    """Let AWB/AE settle on the camera, read the GC2145 gain registers into a profile."""
+    from balloon_cli.gains import read_gains, store_gains
+
+    target = profiles.resolve(profile, for_writing=True)
+    base = profiles.load(target) if target.exists() else profiles.Profile.new(target.stem)
+    with _console.err.status("letting auto white balance and exposure settle…"), \
+            _open(port) as transport:
+        values = read_gains(transport, base, settle_s=settle, lock_s=lock)
+    path, _written, created = store_gains(target, values)
+    data = {"profile": str(path), "created": created, "gains": values.__dict__}
+    if as_json:
+        _console.out.print_json(json.dumps(data))
+        return
+    regs = ", ".join(f"{k}={v}" for k, v in values.__dict__.items())
+    _console.out.print(escape(f"gains → {path} ({'created' if created else 'updated [camera]'})"))
+    _console.out.print(regs, markup=False)
+
+
+@app.command()
+def sample(
+    side: str = typer.Option(..., "--side", help="Where the balloon is held: left, center or "
+                                                 "right."),
+    output: Path = typer.Option(None, "-o", "--output", help="CSV to write [default: "
+                                                             "samples-SIDE.csv]."),
+    profile: str = typer.Option(None, "--profile", help="Use this profile's frame size and "
+                                                        "locked gains."),
+    port: str = typer.Option(None, "--port", "-p", help=PORT_HELP),
+    frames: int = typer.Option(0, "--frames", min=0, help="Stop after N frames (0: no limit)."),
+    duration: float = typer.Option(0.0, "--duration", min=0.0, help="Stop after S seconds of "
+                                                                     "camera time (0: no limit)."),
+    append: bool = typer.Option(False, "--append", help="Add to an existing CSV."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing CSV."),
+    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+) -> None:
+    """Stream LAB A/B cell means from the live camera into a CSV (Ctrl-C stops and keeps all)."""
+    from balloon_cli.errors import SampleError
+    from balloon_cli.sampling import SIDES, CsvRecorder, SamplingInterrupted, run_sampling
+
+    if side not in SIDES:
+        raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
+    base = _load_or_default(profile)
+    path = output or Path(f"samples-{side}.csv")
+    recorder = CsvRecorder(path, append=append, overwrite=force)
+    interrupted = None
+    progress = Progress(TextColumn("sampling {task.fields[side]}"), BarColumn(),
+                        TextColumn("{task.completed} frames, {task.fields[garbled]} garbled"),
+                        TimeElapsedColumn(), console=_console.err, transient=True,
+                        disable=as_json)
+    try:
+        with _open(port) as transport, progress:
+            task = progress.add_task("sample", total=frames or None, side=side, garbled=0)
+
+            def on_progress(n: int, garbled: int) -> None:
+                progress.update(task, completed=n, garbled=garbled)
+
+            try:
+                run = run_sampling(transport, base, side, recorder, frames=frames,
+                                   duration_s=duration, progress=on_progress)
+            except SamplingInterrupted as exc:
+                run, interrupted = exc.run, exc
+    except BaseException:
+        if not recorder.closed:  # failed before sampling started
+            recorder.discard()
+        raise
+    summary = {"path": str(run.path) if run.path else None, "frames": run.frames,
+               "rows": run.rows, "garbled": run.garbled, "stopped": run.stopped}
+    if as_json:
+        _console.out.print_json(json.dumps(summary))
+    else:
+        saved = f"{run.rows} samples from {run.frames} frames saved to {run.path}" if run.path \
+            else "no frame arrived; nothing saved"
+        garbled = f"; {run.garbled} garbled lines skipped" if run.garbled else ""
+        _console.out.print(f"{saved}{garbled}", markup=False)
+    if run.error is not None:
+        raise run.error
+    if interrupted is not None:
+        raise interrupted

@@ -1,0 +1,101 @@
+"""The emulated camera pipeline: frame source → GC2145 readout window → gains → RGB565/GRAY.
+
+Timing is virtual: frame ``k`` of the source is exposed at ``k / fps`` seconds after power-on,
+and :meth:`Camera.snapshot` advances the clock to the next frame boundary.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .frames import open_frames
+from .gc2145 import GC2145
+
+SENSOR_W, SENSOR_H = 1600, 1200  # GC2145 active array: the source frame spans all of it
+MAX_SUBSAMPLE, MAX_SUBSAMPLE_WIDE = 3, 5  # FOV_WIDE raises the sub-sampling limit (device.md §6)
+
+RGB565, GRAYSCALE, BAYER, YUV422, JPEG = 0x0C030002, 0x08020001, 0x08110001, 0x0C100002, 0x06060000
+
+
+class Camera:
+    """Sensor state shared by the ``sensor`` and ``csi`` modules for one power cycle."""
+
+    def __init__(self, clock, *, video: str | None = None, fps: float | None = None) -> None:
+        self.clock = clock
+        self.frames = open_frames(video, fps)
+        self.fps = self.frames.fps
+        self.chip = GC2145()
+        clock.listeners.append(self.chip.advance)
+        self.pixformat: int | None = None
+        self.framesize: tuple[int, int] | None = None
+        self.fov_wide = False
+        self.window: tuple[float, float] = (1.0, 1.0)  # readout window as a fraction of the array
+        self.hmirror = self.vflip = False
+        self.frame_count = 0
+        self.initialised = False
+
+    def reset(self) -> None:
+        """``sensor.reset()``: default register table, FOV_WIDE cleared, no format or size."""
+        self.chip.reset()
+        self.pixformat = None
+        self.framesize = None
+        self.fov_wide = False
+        self.hmirror = self.vflip = False
+        self.initialised = True
+        self.clock.advance(100.0)  # the reset sequence's delays
+
+    def set_framesize(self, width: int, height: int) -> None:
+        """Choose the readout window; FOV_WIDE takes effect here, not when it is set."""
+        limit = MAX_SUBSAMPLE_WIDE if self.fov_wide else MAX_SUBSAMPLE
+        ratio = max(1, min(limit, SENSOR_W // width, SENSOR_H // height))
+        self.window = (min(1.0, width * ratio / SENSOR_W), min(1.0, height * ratio / SENSOR_H))
+        self.framesize = (width, height)
+
+    def snapshot(self) -> np.ndarray:
+        """Capture the next frame: uint16 RGB565 (H, W) or uint8 GRAYSCALE (H, W).
+
+        Raises:
+            RuntimeError: the sensor was not reset or has no pixel format / frame size.
+        """
+        if not self.initialised or self.pixformat is None or self.framesize is None:
+            raise RuntimeError("Sensor is not initialized" if not self.initialised else
+                               "Pixel format or frame size is not set")
+        return self.render(self.frames.frame(self.skip()))
+
+    def skip(self) -> int:
+        """Wait for the next frame without reading it out (``skip_frames``); its index."""
+        if not self.initialised or self.pixformat is None or self.framesize is None:
+            raise RuntimeError("Sensor is not initialized" if not self.initialised else
+                               "Pixel format or frame size is not set")
+        period = 1000.0 / self.fps
+        index = math.floor(self.clock.ms / period + 1e-9) + 1
+        self.clock.advance(index * period - self.clock.ms)
+        self.frame_count += 1
+        return index
+
+    def render(self, rgb: np.ndarray) -> np.ndarray:
+        import cv2
+
+        width, height = self.framesize
+        src_h, src_w = rgb.shape[:2]
+        crop_w = max(1, round(src_w * self.window[0]))
+        crop_h = max(1, round(src_h * self.window[1]))
+        x0, y0 = (src_w - crop_w) // 2, (src_h - crop_h) // 2
+        view = rgb[y0:y0 + crop_h, x0:x0 + crop_w]
+        if view.shape[1] != width or view.shape[0] != height:
+            shrinking = view.shape[1] > width
+            view = cv2.resize(view, (width, height), interpolation=cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR)
+        if self.hmirror:
+            view = view[:, ::-1]
+        if self.vflip:
+            view = view[::-1]
+        scaled = np.clip(view.astype(np.float32) * self.chip.channel_factors(), 0, 255).astype(np.uint8)
+        if self.pixformat == GRAYSCALE:
+            gray = (scaled[..., 0] * 0.299 + scaled[..., 1] * 0.587 + scaled[..., 2] * 0.114)
+            return np.clip(gray + 0.5, 0, 255).astype(np.uint8)
+        r = scaled[..., 0].astype(np.uint16) >> 3
+        g = scaled[..., 1].astype(np.uint16) >> 2
+        b = scaled[..., 2].astype(np.uint16) >> 3
+        return ((r << 11) | (g << 5) | b).astype(np.uint16)

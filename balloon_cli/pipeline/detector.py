@@ -1,0 +1,83 @@
+"""The host detector: measure with imlib, decide with the portable code, frame by frame."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from balloon_cli.pipeline.measure import CellMeans, blob_tuple, build_mask, mask_blobs, to_rgb565
+from balloon_cli.pipeline.params import params_from_profile
+from balloon_cli.pipeline.portable.confidence import new_confidence_grid, update_confidence
+from balloon_cli.pipeline.portable.frame import decide_frame
+from balloon_cli.pipeline.portable.kalman import KalmanState, kf_new
+from balloon_cli.pipeline.result import ChosenBlob, FrameResult
+from balloon_cli.profile import Profile
+
+
+class Detector:
+    """The camera's detector, offline: one :meth:`step` per frame, state kept between.
+
+    Args:
+        profile: a profile with a colour model; its ``camera.framesize`` sets the
+            resolution frames are processed at.
+        board: LAB variant (``"nicla"``, the Nicla Vision's float path).
+
+    Example:
+        >>> det = Detector(profile)                       # doctest: +SKIP
+        >>> r = det.step(frame_bgr)                       # doctest: +SKIP
+        >>> r.tracking, r.track_xy                        # doctest: +SKIP
+        (True, (118.4, 80.2))
+    """
+
+    def __init__(self, profile: Profile, *, board: str = "nicla") -> None:
+        self.profile = profile
+        self.params: dict[str, Any] = params_from_profile(profile)
+        self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
+        self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the confidence grid and the track (as after a camera restart)."""
+        self.confidence: list[list[float]] = new_confidence_grid(self.params)
+        self.state: KalmanState = kf_new(self.params)
+        self._next_index = 0
+
+    def step(self, frame: NDArray[Any], index: int | None = None) -> FrameResult:
+        """Run one frame.
+
+        Args:
+            frame: (H, W, 3) uint8 BGR or (H, W) uint16 RGB565 frame; BGR frames of
+                another size are resized (``cv2.INTER_AREA``) to the profile's.
+            index: the frame's number (default: counted from 0).
+
+        Returns:
+            The frame's :class:`FrameResult`.
+
+        Raises:
+            VideoError: for a frame of unusable shape or dtype.
+        """
+        p = self.params
+        if index is None:
+            index = self._next_index
+        self._next_index = index + 1
+        rgb565, resized = to_rgb565(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]))
+        filled = update_confidence(self.confidence, self._means(rgb565), p)
+        blobs = mask_blobs(build_mask(filled, p), p)
+        tuples = [blob_tuple(b) for b in blobs]
+        self.state, (i, score, tx, ty, radius) = decide_frame(self.confidence, self.state,
+                                                             tuples, p)
+        chosen = None
+        if i >= 0:
+            b = blobs[i]
+            chosen = ChosenBlob(b.x, b.y, b.w, b.h, b.cx, b.cy, b.pixels, float(score))
+        cells = np.zeros((p["grid_rows"], p["grid_cols"]), dtype=bool)
+        for r, c in filled:
+            cells[r, c] = True
+        cells.setflags(write=False)
+        conf = np.array(self.confidence, dtype=np.float64)
+        conf.setflags(write=False)
+        return FrameResult(index=index, detected=chosen is not None, blob=chosen,
+                           tracking=self.state.tracking, track_x=tx, track_y=ty, radius=radius,
+                           cells=cells, confidence=conf, n_blobs=len(blobs), resized_from=resized)

@@ -1,0 +1,159 @@
+"""The per-pixel half of the detector (platform code): frame -> cell means, mask -> blobs.
+
+Everything here has an OpenMV twin on the camera (``get_statistics``,
+``draw_rectangle``, ``binary``, ``close``, ``open``, ``find_blobs``) and is
+bit-exact with it through :mod:`balloon_cli.imlib`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from balloon_cli.errors import VideoError
+from balloon_cli.imlib.blobs import Blob, find_blobs
+from balloon_cli.imlib.lab import lab_table
+from balloon_cli.imlib.morph import fill_rect
+from balloon_cli.imlib.stats import grid_channel_means
+
+#: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
+BlobTuple = tuple[int, int, int, int, int, int, float, float]
+
+
+def to_rgb565(frame: NDArray[Any], resolution_wh: tuple[int, int],
+              min_hw: tuple[int, int] = (1, 1)
+              ) -> tuple[NDArray[np.uint16], tuple[int, int] | None]:
+    """The sensor's view of a frame: RGB565 at the profile's resolution.
+
+    Args:
+        frame: (H, W, 3) uint8 BGR (OpenCV order) or (H, W) uint16 RGB565.
+        resolution_wh: the profile's (width, height).
+        min_hw: (grid_rows, grid_cols): a frame to be resized must have at least one
+            pixel per cell.
+
+    Returns:
+        ((height, width) uint16 RGB565, the input's (w, h) if it was resized else None).
+        BGR frames of another size are resized with ``cv2.INTER_AREA`` before the
+        RGB565 truncation.
+
+    Raises:
+        VideoError: for another array shape or dtype, an RGB565 frame of the wrong
+            size, or a frame smaller than the grid.
+    """
+    arr = np.asarray(frame)
+    w, h = resolution_wh
+    if arr.ndim == 2 and arr.dtype == np.uint16:
+        if arr.shape != (h, w):
+            raise VideoError(f"RGB565 frame is {arr.shape[1]}x{arr.shape[0]}, the profile "
+                             f"expects {w}x{h}", hint="RGB565 frames cannot be resized")
+        return arr, None
+    if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8:
+        raise VideoError(f"expected a BGR uint8 (H, W, 3) frame or an RGB565 uint16 (H, W) "
+                         f"frame, got {arr.dtype} {arr.shape}")
+    if arr.shape[0] < min_hw[0] or arr.shape[1] < min_hw[1]:
+        raise VideoError(f"frame is {arr.shape[1]}x{arr.shape[0]} pixels: the "
+                         f"{min_hw[0]}x{min_hw[1]} grid cannot divide it (a cell needs at "
+                         f"least one pixel)")
+    resized = None
+    if arr.shape[:2] != (h, w):
+        resized = (int(arr.shape[1]), int(arr.shape[0]))
+        arr = cv2.resize(arr, (w, h), interpolation=cv2.INTER_AREA)
+    return bgr_to_rgb565(arr), resized
+
+
+# Per-channel RGB565 bit fields of an 8-bit value, in OpenCV's B, G, R channel order.
+_V = np.arange(256, dtype=np.uint16)
+_RGB565_LUT = np.stack([_V >> 3, (_V >> 2) << 5, (_V >> 3) << 11], axis=-1)[None].astype(np.uint16)
+
+
+def bgr_to_rgb565(frame_bgr: NDArray[np.uint8]) -> NDArray[np.uint16]:
+    """:func:`balloon_cli.imlib.lab.bgr888_to_rgb565` (truncation), with one ``cv2.LUT``.
+
+    Equal to imlib's bit for bit (tests/pipeline/test_measure.py); about 3x faster.
+    """
+    x = cv2.LUT(np.ascontiguousarray(frame_bgr), _RGB565_LUT)
+    return x[..., 0] | x[..., 1] | x[..., 2]
+
+
+class CellMeans:
+    """Firmware ``get_statistics`` A/B means of every grid cell, A/B-only and cached tables.
+
+    Args:
+        rows, cols: grid size.
+        board: LAB variant of :mod:`balloon_cli.imlib.lab` (``"nicla"``).
+    """
+
+    def __init__(self, rows: int, cols: int, board: str = "nicla") -> None:
+        table = lab_table(board)
+        self.rows, self.cols = rows, cols
+        # A in the low byte, B in the high byte: one gather gives both (viewed as int8 pairs).
+        ab = (table[:, 1].astype(np.int16) & 0xFF) | (table[:, 2].astype(np.int16) << 8)
+        self._ab = ab.astype(np.int16)
+
+    def lab_ab(self, frame_rgb565: NDArray[np.uint16]) -> NDArray[np.int8]:
+        """(H, W, 2) int8 A and B of every pixel (the board's LAB, L skipped)."""
+        return np.take(self._ab, frame_rgb565).view(np.int8).reshape(frame_rgb565.shape + (2,))
+
+    def __call__(self, frame_rgb565: NDArray[np.uint16]) -> list[list[list[int]]]:
+        """(rows) lists of (cols) [a, b] means (integers), as the portable code reads them."""
+        ab = self.lab_ab(frame_rgb565)
+        a = grid_channel_means(ab[..., 0], self.rows, self.cols, 1)
+        b = grid_channel_means(ab[..., 1], self.rows, self.cols, 2)
+        return np.stack([a, b], axis=-1).tolist()
+
+
+def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any]) -> NDArray[np.uint8]:
+    """The GRAYSCALE mask of a frame: cleared, filled cells drawn at 255, then
+    ``binary([(127, 255)])``, ``close(k)``, ``open(k)``.
+
+    Returns:
+        (height, width) uint8 0/255 mask.
+    """
+    mask = np.zeros((params["height"], params["width"]), dtype=np.uint8)
+    cw, ch = params["cell_w"], params["cell_h"]
+    for r, c in filled:
+        fill_rect(mask, c * cw, r * ch, cw, ch, 255)
+    # binary([(127, 255)]) is the identity on a 0/255 mask: skipped.
+    mask = morph_close(mask, params["close"])
+    return morph_open(mask, params["open"])
+
+
+def _kernel(k: int) -> NDArray[np.uint8]:
+    return np.ones((2 * k + 1, 2 * k + 1), dtype=np.uint8)
+
+
+def morph_close(mask: NDArray[np.uint8], k: int) -> NDArray[np.uint8]:
+    """``close(k)`` (threshold 0) of a 0/255 mask.
+
+    On 0/255 masks the firmware's clamped-window min/max equals OpenCV's morphology
+    with a (2k+1)^2 ones kernel (its default border ignores outside pixels); proven
+    against :func:`balloon_cli.imlib.morph.close` in tests/pipeline/test_measure.py.
+    """
+    if k <= 0:
+        return mask
+    return cv2.morphologyEx(mask, cv2.MORPH_CLOSE, _kernel(k))
+
+
+def morph_open(mask: NDArray[np.uint8], k: int) -> NDArray[np.uint8]:
+    """``open(k)`` (threshold 0) of a 0/255 mask; see :func:`morph_close`."""
+    if k <= 0:
+        return mask
+    return cv2.morphologyEx(mask, cv2.MORPH_OPEN, _kernel(k))
+
+
+def mask_blobs(mask: NDArray[np.uint8], params: dict[str, Any]) -> list[Blob]:
+    """``mask.find_blobs([(127, 255)], ...)`` with the profile's thresholds."""
+    if not mask.any():
+        return []
+    return find_blobs(mask, pixels_threshold=params["pixels_threshold"],
+                      area_threshold=params["area_threshold"], merge=params["merge"],
+                      margin=params["margin"])
+
+
+def blob_tuple(b: Blob) -> BlobTuple:
+    """The portable form of a blob."""
+    return (b.x, b.y, b.w, b.h, b.cx, b.cy, b.solidity, b.elongation)

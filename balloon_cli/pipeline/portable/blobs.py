@@ -1,0 +1,52 @@
+"""Blob filtering, scoring and the choice of the target.
+
+A blob is a tuple ``(x, y, w, h, cx, cy, solidity, elongation)`` as ``find_blobs``
+reports it (ints for the box and centroid, floats for the shape measures).
+"""
+
+import math
+
+from .confidence import blob_confidence
+
+
+def blob_shape_ok(blob, params):
+    """Aspect w/h within [aspect_min, aspect_max], solidity >= solidity_min and
+    elongation <= elongation_max (OpenMV's elongation is in [0, 1])."""
+    aspect = blob[2] / blob[3]
+    return (params["aspect_min"] <= aspect <= params["aspect_max"]
+            and blob[6] >= params["solidity_min"]
+            and blob[7] <= params["elongation_max"])
+
+
+def blob_score(blob, conf, point, params):
+    """score = area (w*h) x avg_conf, x near_boost if the centroid is closer than
+    near_radius to ``point`` (the tracker's prediction, or None)."""
+    x = blob[0]
+    y = blob[1]
+    w = blob[2]
+    h = blob[3]
+    score = (w * h) * blob_confidence(conf, x, y, w, h, params)
+    if point is not None:
+        dist = math.sqrt((blob[4] - point[0]) ** 2 + (blob[5] - point[1]) ** 2)
+        if dist < params["near_radius"]:
+            score *= params["near_boost"]
+    return score
+
+
+def choose_blob(blobs, conf, point, params):
+    """The target: the shape-filtered blob with the highest score > 0 (first on ties).
+
+    Returns:
+        (index into ``blobs``, score), or (-1, 0.0) when none qualifies.
+    """
+    best = -1
+    best_score = 0.0
+    for i in range(len(blobs)):
+        blob = blobs[i]
+        if not blob_shape_ok(blob, params):
+            continue
+        score = blob_score(blob, conf, point, params)
+        if score > best_score:
+            best = i
+            best_score = score
+    return (best, best_score)

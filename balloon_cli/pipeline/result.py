@@ -1,0 +1,70 @@
+"""What one frame of the host detector produced (small frozen dataclasses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class ChosenBlob:
+    """The blob the detector chose as the target, in frame pixels.
+
+    Attributes:
+        x, y, w, h: bounding box (top-left corner, width, height).
+        cx, cy: centroid as ``find_blobs`` rounds it.
+        pixels: member pixel count.
+        score: area x avg_conf, with the near-prediction boost if it applied.
+    """
+
+    x: int
+    y: int
+    w: int
+    h: int
+    cx: int
+    cy: int
+    pixels: int
+    score: float
+
+
+@dataclass(frozen=True, eq=False)
+class FrameResult:
+    """One frame through the detector.
+
+    Attributes:
+        index: frame number as given to :meth:`Detector.step` (or counted from 0).
+        detected: True when a blob was chosen this frame.
+        blob: the chosen blob, or None.
+        tracking: the tracker holds a lock after this frame.
+        track_x, track_y: reported track position in pixels (None when not tracking;
+            ints under ``legacy``, as the camera draws them).
+        radius: uncertainty radius sqrt(P00 + P11) in pixels (None when not tracking).
+        cells: (grid_rows, grid_cols) bool array: cells confident this frame (filled
+            in the mask).
+        confidence: (grid_rows, grid_cols) float64 array: the persistent grid after
+            this frame (lock boost included).
+        n_blobs: how many blobs ``find_blobs`` returned.
+        resized_from: the input frame's (width, height) if it was resized to the
+            profile's resolution, else None.
+    """
+
+    index: int
+    detected: bool
+    blob: ChosenBlob | None
+    tracking: bool
+    track_x: float | None
+    track_y: float | None
+    radius: float | None
+    cells: NDArray[np.bool_]
+    confidence: NDArray[np.float64]
+    n_blobs: int
+    resized_from: tuple[int, int] | None = None
+
+    @property
+    def track_xy(self) -> tuple[float, float] | None:
+        """(track_x, track_y), or None when not tracking."""
+        if self.track_x is None or self.track_y is None:
+            return None
+        return (self.track_x, self.track_y)

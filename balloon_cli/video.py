@@ -1,0 +1,337 @@
+"""Frame sources and sinks: videos, image sequences, and the annotated-video writer.
+
+A source is any file OpenCV decodes as a video (mp4, avi, mkv, ...), a printf-style
+image sequence (``clip/image_%04d.jpg``), a directory of images, a glob
+(``clip/*.png``) or a single image. Image lists are sorted naturally
+(``image_9`` before ``image_10``); gaps in the numbering are fine. Frames are read
+lazily, one at a time, so memory does not grow with the clip's length.
+
+Example:
+    >>> src = open_source("clip.mp4", start=10, stride=2)      # doctest: +SKIP
+    >>> for index, name, frame_bgr in src:                     # doctest: +SKIP
+    ...     ...
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob as globmod
+import os
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from balloon_cli.errors import VideoError
+
+# FFmpeg's own log lines ("moov atom not found") would precede our one-line error;
+# OpenCV reads this when its FFmpeg backend first opens a file. A user's setting wins.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
+#: File suffixes taken as still images (everything else is opened as a video).
+IMAGE_SUFFIXES = frozenset({".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".ppm", ".pgm",
+                            ".webp"})
+
+_PRINTF = re.compile(r"%(0?)(\d*)d")
+
+
+def _natural_key(path: str) -> list[Any]:
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", path)]
+
+
+def _check_range(start: int, end: int | None, stride: int) -> None:
+    if start < 0:
+        raise VideoError(f"--start must be >= 0, got {start}")
+    if end is not None and end <= start:
+        raise VideoError(f"--end ({end}) must be greater than --start ({start})")
+    if stride < 1:
+        raise VideoError(f"--stride must be >= 1, got {stride}")
+
+
+def _printf_files(pattern: str) -> list[str]:
+    directory, name = os.path.split(pattern)
+    parts = _PRINTF.split(name)
+    if len(parts) != 4:
+        raise VideoError(f"image sequence pattern {pattern!r} must hold exactly one %d "
+                         f"(e.g. image_%04d.jpg)")
+    head, zero, width, tail = parts
+    digits = r"\d+" if not width else (r"\d{%s}" % width if zero else r"\s*\d+")
+    rx = re.compile(re.escape(head) + "(" + digits + ")" + re.escape(tail) + r"\Z")
+    d = directory or "."
+    try:
+        names = os.listdir(d)
+    except OSError as exc:
+        raise VideoError(f"cannot list {d}: {exc.strerror or exc}") from None
+    hits = sorted(((int(m.group(1)), n) for n in names if (m := rx.match(n))))
+    return [os.path.join(directory, n) for _, n in hits]
+
+
+def _is_images_path(text: str) -> bool:
+    return bool(_PRINTF.search(os.path.basename(text))) or globmod.has_magic(text) \
+        or Path(text).is_dir() or Path(text).suffix.lower() in IMAGE_SUFFIXES
+
+
+@dataclass(frozen=True)
+class FrameSource:
+    """A lazily read sequence of frames; iterate it for ``(index, name, frame_bgr)``.
+
+    ``index`` is the frame's position in the whole source (0-based, before
+    start/stride), ``name`` the image file's name (None for videos) and
+    ``frame_bgr`` an (H, W, 3) uint8 BGR array. Each iteration reads the source anew.
+
+    Attributes:
+        path: what was opened.
+        kind: ``"video"`` or ``"images"``.
+        files: the image files (empty for a video).
+        frame_count: frames in the source (a video's container estimate; may be None).
+        fps: a video's frame rate (None for images or if unknown).
+        size_wh: (width, height) of the first frame.
+        start, end, stride: the selection; ``end`` exclusive, None = to the end.
+    """
+
+    path: str
+    kind: str
+    files: tuple[str, ...]
+    frame_count: int | None
+    fps: float | None
+    size_wh: tuple[int, int]
+    start: int = 0
+    end: int | None = None
+    stride: int = 1
+
+    @property
+    def selected_count(self) -> int | None:
+        """How many frames the selection will yield (None when the length is unknown)."""
+        if self.frame_count is None:
+            return None
+        stop = self.frame_count if self.end is None else min(self.end, self.frame_count)
+        return max(0, (stop - self.start + self.stride - 1) // self.stride)
+
+    def __iter__(self) -> Iterator[tuple[int, str | None, NDArray[np.uint8]]]:
+        if self.kind == "images":
+            return self._iter_images()
+        return self._iter_video()
+
+    def _wanted(self, index: int) -> bool:
+        return index >= self.start and (index - self.start) % self.stride == 0
+
+    def _iter_images(self) -> Iterator[tuple[int, str | None, NDArray[np.uint8]]]:
+        stop = len(self.files) if self.end is None else min(self.end, len(self.files))
+        for index in range(self.start, stop, self.stride):
+            path = self.files[index]
+            yield index, os.path.basename(path), _read_image(path)
+
+    def _iter_video(self) -> Iterator[tuple[int, str | None, NDArray[np.uint8]]]:
+        cap = _open_capture(self.path)
+        try:
+            index = 0
+            while self.end is None or index < self.end:
+                if not self._wanted(index):
+                    if not cap.grab():  # skip without converting the frame
+                        return
+                    index += 1
+                    continue
+                ok, frame = cap.read()
+                if not ok or frame is None:
+                    return
+                yield index, None, _bgr(frame)
+                index += 1
+        finally:
+            cap.release()
+
+
+def _bgr(frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    if frame.ndim == 2:
+        return cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
+    if frame.shape[2] == 4:
+        return cv2.cvtColor(frame, cv2.COLOR_BGRA2BGR)
+    return frame
+
+
+def _read_image(path: str) -> NDArray[np.uint8]:
+    frame = cv2.imread(path, cv2.IMREAD_COLOR)
+    if frame is None:
+        raise VideoError(f"cannot decode image {path}",
+                         hint="is it a complete JPEG/PNG/BMP file?")
+    return frame
+
+
+def _open_capture(path: str) -> cv2.VideoCapture:
+    cap = cv2.VideoCapture(path)
+    if not cap.isOpened():
+        cap.release()
+        raise VideoError(f"cannot read video {path}: OpenCV cannot decode it",
+                         hint="convert it with: ffmpeg -i IN -c:v libx264 OUT.mp4")
+    return cap
+
+
+def open_source(path: str | os.PathLike[str], *, start: int = 0, end: int | None = None,
+                stride: int = 1) -> FrameSource:
+    """Open a video, an image sequence, a directory or a glob of images.
+
+    The first selected frame is read once to check that the source is readable.
+
+    Args:
+        path: the source (see the module docstring for the forms).
+        start: first frame index (0-based).
+        end: stop before this frame index (None: to the end).
+        stride: take every stride-th frame from start.
+
+    Returns:
+        A :class:`FrameSource` to iterate.
+
+    Raises:
+        VideoError: missing, unreadable or empty input, or no frame in the selection.
+    """
+    _check_range(start, end, stride)
+    text = os.fspath(path)
+    if _is_images_path(text):
+        p = Path(text)
+        if _PRINTF.search(p.name):
+            files = _printf_files(text)
+            what = f"no images match the sequence {text}"
+        elif globmod.has_magic(text):
+            files = sorted(globmod.glob(text), key=_natural_key)
+            files = [f for f in files if Path(f).suffix.lower() in IMAGE_SUFFIXES]
+            what = f"no images match {text}"
+        elif p.is_dir():
+            files = sorted((str(f) for f in p.iterdir()
+                            if f.is_file() and f.suffix.lower() in IMAGE_SUFFIXES),
+                           key=_natural_key)
+            what = f"directory {text} holds no images ({', '.join(sorted(IMAGE_SUFFIXES))})"
+        elif p.is_file():
+            files = [text]
+            what = ""
+        else:
+            raise VideoError(f"{text}: no such file or directory")
+        if not files:
+            raise VideoError(what)
+        if start >= len(files):
+            raise VideoError(f"no frames selected: --start {start} is past the last frame "
+                             f"({len(files)} images in {text})")
+        first = _read_image(files[start])
+        h, w = first.shape[:2]
+        return FrameSource(text, "images", tuple(files), len(files), None, (w, h), start, end,
+                           stride)
+    if not Path(text).exists():
+        raise VideoError(f"{text}: no such file or directory")
+    if Path(text).is_file() and Path(text).stat().st_size == 0:
+        raise VideoError(f"video {text} is empty (0 bytes)")
+    cap = _open_capture(text)
+    try:
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        first = None
+        for _ in range(start + 1):
+            ok, first = cap.read()
+            if not ok:
+                first = None
+                break
+    finally:
+        cap.release()
+    if first is None:
+        if start == 0:
+            raise VideoError(f"video {text} has no frames")
+        raise VideoError(f"no frames selected: --start {start} is past the end of {text}")
+    h, w = first.shape[:2]
+    return FrameSource(text, "video", (), count if count > 0 else None,
+                       fps if fps > 0 else None, (w, h), start, end, stride)
+
+
+# ----------------------------------------------------------------------------- writer
+
+#: Overlay colours (BGR), as the camera draws them: blob red, cross white, circle yellow.
+CELL_BGR = (0, 200, 0)
+BLOB_BGR = (0, 0, 255)
+CROSS_BGR = (255, 255, 255)
+CIRCLE_BGR = (0, 255, 255)
+
+
+def draw_overlays(frame_bgr: NDArray[np.uint8], result: Any, params: dict[str, Any]
+                  ) -> NDArray[np.uint8]:
+    """Draw a :class:`~balloon_cli.pipeline.FrameResult` on a copy of the frame.
+
+    Confident cells (thin green boxes), the chosen blob (red rectangle), a white
+    cross at the track and a yellow circle of the uncertainty radius.
+
+    Args:
+        frame_bgr: (H, W, 3) uint8 frame at the detector's resolution.
+        result: the frame's result.
+        params: the detector's parameter dict (cell size).
+    """
+    img = frame_bgr.copy()
+    cw, ch = params["cell_w"], params["cell_h"]
+    for r, c in zip(*np.nonzero(result.cells)):
+        x, y = int(c) * cw, int(r) * ch
+        cv2.rectangle(img, (x, y), (x + cw - 1, y + ch - 1), CELL_BGR, 1)
+    if result.blob is not None:
+        b = result.blob
+        cv2.rectangle(img, (b.x, b.y), (b.x + b.w - 1, b.y + b.h - 1), BLOB_BGR, 1)
+    if result.tracking and result.track_x is not None:
+        cx, cy = int(round(result.track_x)), int(round(result.track_y))
+        cv2.drawMarker(img, (cx, cy), CROSS_BGR, cv2.MARKER_CROSS, 11, 1)
+        cv2.circle(img, (cx, cy), max(1, int(round(result.radius))), CIRCLE_BGR, 1)
+    return img
+
+
+class AnnotatedWriter:
+    """Write annotated frames to an mp4 (``mp4v``); the file appears only on success.
+
+    Use as a context manager; frames go to a temporary file beside ``path`` that is
+    renamed into place when the block ends without an error.
+
+    Args:
+        path: the .mp4 to write.
+        size_wh: frame (width, height).
+        fps: frame rate of the output.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], size_wh: tuple[int, int],
+                 fps: float = 10.0) -> None:
+        self.path = Path(path)
+        self.size_wh = (int(size_wh[0]), int(size_wh[1]))
+        self.fps = float(fps)
+        suffix = self.path.suffix or ".mp4"
+        self._tmp = self.path.with_name(f".{self.path.stem}.partial{suffix}")
+        self._writer: cv2.VideoWriter | None = None
+        self.frames = 0
+
+    def __enter__(self) -> AnnotatedWriter:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise VideoError(f"cannot write {self.path}: {exc.strerror or exc}") from None
+        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*"mp4v"),
+                                       self.fps, self.size_wh)
+        if not self._writer.isOpened():
+            self._writer.release()
+            with contextlib.suppress(OSError):
+                self._tmp.unlink()
+            raise VideoError(f"cannot write video {self.path}",
+                             hint="OpenCV has no mp4v encoder for it; use a .mp4 name")
+        return self
+
+    def write(self, frame_bgr: NDArray[np.uint8]) -> None:
+        """Append one (H, W, 3) uint8 BGR frame of ``size_wh``."""
+        assert self._writer is not None, "use AnnotatedWriter as a context manager"
+        if (frame_bgr.shape[1], frame_bgr.shape[0]) != self.size_wh:
+            frame_bgr = cv2.resize(frame_bgr, self.size_wh, interpolation=cv2.INTER_AREA)
+        self._writer.write(frame_bgr)
+        self.frames += 1
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        if self._writer is not None:
+            self._writer.release()
+        if exc_type is None:
+            try:
+                os.replace(self._tmp, self.path)
+            except OSError as err:
+                raise VideoError(f"cannot write {self.path}: {err.strerror or err}") from None
+        else:
+            with contextlib.suppress(OSError):
+                self._tmp.unlink()

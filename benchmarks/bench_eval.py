@@ -1,0 +1,112 @@
+"""Benchmark `balloon eval`: decode-only fps vs eval fps on a synthetic 320x240 clip, and
+peak RSS for a short and a 10x longer clip (each in its own subprocess).
+
+Run: .venv/bin/python benchmarks/bench_eval.py [--frames N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SIZE_WH = (320, 240)
+
+
+def make_clip(path: Path, frames: int) -> Path:
+    """A green disc bouncing on a grey, slightly noisy background (mp4v)."""
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    noise = rng.integers(-6, 7, (SIZE_WH[1], SIZE_WH[0], 3))
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 25.0, SIZE_WH)
+    for i in range(frames):
+        f = np.clip(128 + noise, 0, 255).astype(np.uint8)
+        x = 60 + (i * 4) % 200
+        y = 120 + int(40 * np.sin(i / 9))
+        cv2.circle(f, (x, y), 28, (40, 190, 40), -1)
+        writer.write(f)
+    writer.release()
+    return path
+
+
+def profile_for_clip():
+    import numpy as np
+
+    from balloon_cli import profile as profiles
+    from balloon_cli.imlib.lab import bgr888_to_rgb565, rgb565_to_lab
+
+    lab = rgb565_to_lab(bgr888_to_rgb565(np.array([[[40, 190, 40]]], np.uint8)))[0, 0]
+    c = profiles.Colour(mean=(float(lab[1]), float(lab[2])), covariance=((9.0, 0.0), (0.0, 9.0)))
+    p = profiles.Profile.new("bench").with_colour(c)
+    import dataclasses
+
+    return dataclasses.replace(p, camera=dataclasses.replace(p.camera, framesize="QVGA"))
+
+
+def decode_fps(path: Path) -> float:
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    n, t0 = 0, time.perf_counter()
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    return n / (time.perf_counter() - t0)
+
+
+def eval_fps(path: Path) -> tuple[float, int]:
+    from balloon_cli.evaluate import evaluate
+
+    t0 = time.perf_counter()
+    report = evaluate(path, profile_for_clip())
+    return report.frames / (time.perf_counter() - t0), report.frames_tracking
+
+
+def _child(path: str) -> None:
+    from balloon_cli.evaluate import evaluate
+
+    report = evaluate(path, profile_for_clip())
+    rss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    print(json.dumps({"frames": report.frames, "maxrss_mib": rss_kib / 1024}))
+
+
+def peak_rss(path: Path) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--child", str(path)], check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=200, help="frames in the short clip")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        _child(args.child)
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        short = make_clip(Path(tmp) / "short.mp4", args.frames)
+        long = make_clip(Path(tmp) / "long.mp4", args.frames * 10)
+        eval_fps(short)  # warm up: LAB table, imports
+        dec = decode_fps(short)
+        ev, tracking = eval_fps(short)
+        print(f"clip: {SIZE_WH[0]}x{SIZE_WH[1]} mp4v, {args.frames} frames "
+              f"(tracking in {tracking})")
+        print(f"decode only : {dec:8.1f} frames/s")
+        print(f"balloon eval: {ev:8.1f} frames/s")
+        print(f"ratio       : {ev / dec:8.3f}  (target >= 0.6)")
+        a, b = peak_rss(short), peak_rss(long)
+        print(f"peak RSS    : {a['maxrss_mib']:.1f} MiB for {a['frames']} frames, "
+              f"{b['maxrss_mib']:.1f} MiB for {b['frames']} frames "
+              f"(growth {b['maxrss_mib'] - a['maxrss_mib']:+.1f} MiB)")
+
+
+if __name__ == "__main__":
+    main()

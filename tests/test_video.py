@@ -1,0 +1,135 @@
+"""Frame sources (videos, sequences, directories, globs) and the annotated writer."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from balloon_cli.errors import VideoError
+from balloon_cli.pipeline.result import ChosenBlob, FrameResult
+from balloon_cli.video import AnnotatedWriter, draw_overlays, open_source
+
+from .pipeline.synth import write_clip, write_images
+
+
+def test_video_file_frames_and_selection(tmp_path):
+    clip = write_clip(tmp_path / "c.mp4", 12)
+    src = open_source(clip)
+    assert src.kind == "video" and src.size_wh == (240, 160) and src.frame_count == 12
+    frames = list(src)
+    assert [i for i, _, _ in frames] == list(range(12))
+    assert all(name is None and f.shape == (160, 240, 3) and f.dtype == np.uint8
+               for _, name, f in frames)
+    sel = open_source(clip, start=2, end=11, stride=4)
+    assert [i for i, _, _ in sel] == [2, 6, 10] and sel.selected_count == 3
+    assert [i for i, _, _ in open_source(clip, start=9)] == [9, 10, 11]
+
+
+def test_printf_sequence_with_gaps(tmp_path):
+    write_images(tmp_path, [1, 2, 5, 12])
+    (tmp_path / "other.png").write_bytes(b"not matched")
+    src = open_source(str(tmp_path / "image_%04d.png"))
+    got = [(i, n) for i, n, _ in src]
+    assert got == [(0, "image_0001.png"), (1, "image_0002.png"), (2, "image_0005.png"),
+                   (3, "image_0012.png")]
+
+
+def test_directory_and_glob_sort_naturally(tmp_path):
+    write_images(tmp_path, [9, 10, 100, 2], pattern="f_%d.png")
+    names = [n for _, n, _ in open_source(tmp_path)]
+    assert names == ["f_2.png", "f_9.png", "f_10.png", "f_100.png"]
+    names = [n for _, n, _ in open_source(str(tmp_path / "f_1*.png"), stride=2)]
+    assert names == ["f_10.png"]
+    one = list(open_source(tmp_path / "f_9.png"))
+    assert len(one) == 1 and one[0][1] == "f_9.png"
+
+
+def test_frames_are_read_lazily(tmp_path):
+    paths = write_images(tmp_path, range(5))
+    it = iter(open_source(tmp_path))
+    next(it)
+    paths[3].write_bytes(b"broken")            # not read yet: only fails when reached
+    assert next(it)[0] == 1 and next(it)[0] == 2
+    with pytest.raises(VideoError, match="cannot decode image .*image_0003.png"):
+        next(it)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda d: d / "missing.mp4", r"missing.mp4: no such file or directory"),
+    (lambda d: d, r"holds no images"),
+    (lambda d: d / "x_%03d.jpg", r"no images match the sequence"),
+    (lambda d: d / "*.jpg", r"no images match"),
+])
+def test_missing_or_empty_sources(tmp_path, make, match):
+    with pytest.raises(VideoError, match=match):
+        open_source(make(tmp_path))
+
+
+def test_unreadable_and_empty_video(tmp_path):
+    empty = tmp_path / "empty.mp4"
+    empty.write_bytes(b"")
+    with pytest.raises(VideoError, match=r"video .*empty.mp4 is empty \(0 bytes\)"):
+        open_source(empty)
+    junk = tmp_path / "junk.avi"
+    junk.write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    with pytest.raises(VideoError, match=r"junk.avi"):
+        open_source(junk)
+
+
+def test_bad_selection(tmp_path):
+    clip = write_clip(tmp_path / "c.mp4", 3)
+    with pytest.raises(VideoError, match=r"--start 5 is past the end"):
+        open_source(clip, start=5)
+    with pytest.raises(VideoError, match=r"--stride must be >= 1, got 0"):
+        open_source(clip, stride=0)
+    with pytest.raises(VideoError, match=r"--end \(2\) must be greater than --start \(2\)"):
+        open_source(clip, start=2, end=2)
+    write_images(tmp_path / "s", range(2))
+    with pytest.raises(VideoError, match=r"--start 2 is past the last frame \(2 images"):
+        open_source(tmp_path / "s", start=2)
+
+
+def _result(**kw):
+    cells = np.zeros((12, 18), bool)
+    cells[3, 4] = True
+    base = dict(index=0, detected=True, blob=ChosenBlob(100, 50, 30, 20, 115, 60, 500, 9.0),
+                tracking=True, track_x=120.4, track_y=70.6, radius=9.0, cells=cells,
+                confidence=np.zeros((12, 18)), n_blobs=1)
+    base.update(kw)
+    return FrameResult(**base)
+
+
+def test_overlays_are_drawn():
+    frame = np.zeros((160, 240, 3), np.uint8)
+    img = draw_overlays(frame, _result(), {"cell_w": 13, "cell_h": 13})
+    assert frame.sum() == 0                                      # input untouched
+    assert tuple(img[71, 120]) == (255, 255, 255)                # white cross at the track
+    assert tuple(img[71, 129]) == (0, 255, 255)                  # yellow circle, radius 9
+    assert tuple(img[50, 110]) == (0, 0, 255)                    # red blob box, top edge
+    assert tuple(img[39, 52]) == (0, 200, 0)                     # cell (3, 4) outline
+    none = draw_overlays(frame, _result(detected=False, blob=None, tracking=False,
+                                        track_x=None, track_y=None, radius=None,
+                                        cells=np.zeros((12, 18), bool)), {"cell_w": 13,
+                                                                          "cell_h": 13})
+    assert none.sum() == 0
+
+
+def test_annotated_writer_writes_on_success_only(tmp_path):
+    out = tmp_path / "a.mp4"
+    with AnnotatedWriter(out, (240, 160), 5.0) as w:
+        for _ in range(4):
+            w.write(np.full((160, 240, 3), 90, np.uint8))
+        w.write(np.full((320, 480, 3), 90, np.uint8))            # resized to fit
+    cap = cv2.VideoCapture(str(out))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == 5
+    bad = tmp_path / "b.mp4"
+    with pytest.raises(RuntimeError):
+        with AnnotatedWriter(bad, (240, 160)) as w:
+            w.write(np.zeros((160, 240, 3), np.uint8))
+            raise RuntimeError("boom")
+    assert not bad.exists() and not list(tmp_path.glob(".*"))
