@@ -53,3 +53,7 @@ class DeviceError(BalloonError):
 
 class VideoError(BalloonError):
     """A video or image sequence cannot be read or written."""
+
+
+class SceneError(BalloonError):
+    """A synthetic scene name or a scene parameter is invalid."""

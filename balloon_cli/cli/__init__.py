@@ -15,6 +15,7 @@ from balloon_cli.cli import device as _device  # noqa: E402,F401
 from balloon_cli.cli import eval as _eval  # noqa: E402,F401
 from balloon_cli.cli import fit as _fit  # noqa: E402,F401
 from balloon_cli.cli import profile as _profile  # noqa: E402,F401
+from balloon_cli.cli import synth as _synth  # noqa: E402,F401
 
 __all__ = ["app", "main"]
 
