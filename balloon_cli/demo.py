@@ -12,9 +12,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
-from balloon_cli.samples import write_csv
 
 
 def _step(title: str) -> None:
@@ -30,37 +27,37 @@ def _balloon(*args: str) -> None:
         raise SystemExit(result.returncode)
 
 
-def _demo_samples(path: Path) -> int:
-    """Samples shaped like a green foil balloon's (a, b) cell means, plus a few stray cells."""
-    rng = np.random.default_rng(2026)
-    balloon = rng.multivariate_normal([-23.0, 15.3], [[34.0, -32.5], [-32.5, 55.0]], size=3000)
-    strays = rng.uniform([-60, -40], [20, 60], size=(60, 2))  # background cells caught by the ROI
-    ab = np.floor(np.vstack([balloon, strays]))
-    n = ab.shape[0]
-    write_csv(path, ab, {"frame": list(np.arange(n) // 9), "side": ["center"] * n})
-    return n
-
-
 def main(argv: list[str]) -> int:
     out = Path(argv[0] if argv else "out/demo")
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    held, scene = out / "held.mp4", out / "scene.mp4"
+    profile, samples, plot = out / "green.toml", out / "green.csv", out / "green_fit.png"
+    for stale in (profile, samples):
+        stale.unlink(missing_ok=True)  # every run starts from the seed's defaults
 
-    _step("1. samples (on a camera: balloon sample --side center -o green.csv)")
-    csv_path = out / "green.csv"
-    n = _demo_samples(csv_path)
-    print(f"wrote {n} synthetic A/B samples to {csv_path}")
+    _step("0. make the camera's view: a balloon held still in front of it, and a test scene")
+    _balloon("synth", "-o", str(held), "--scene", "clean", "--motion", "0", "--fast-moves", "0",
+             "--frames", "60", "--seed", "7")
+    _balloon("synth", "-o", str(scene), "--scene", "occlusion", "--frames", "150")
+    held_port = f"emu://nicla?video={held}"
 
-    _step("2. fit the colour model into a profile")
-    profile = out / "green.toml"
-    plot = out / "green_fit.png"
-    if profile.exists():
-        profile.unlink()  # start from the seed's defaults on every run
-    _balloon("fit", str(csv_path), "-o", str(profile), "--name", "green", "--robust",
+    _step("1. gains: let AWB/AE settle on the (emulated) camera and store the registers")
+    _balloon("gains", "--port", held_port, "--profile", str(profile))
+
+    _step("2. sample the held balloon's LAB A/B cell means over the serial link")
+    _balloon("sample", "--side", "center", "--port", held_port, "--profile", str(profile),
+             "--frames", "60", "-o", str(samples))
+
+    _step("3. fit the colour model into the profile (only [colour] changes)")
+    _balloon("fit", str(samples), "-o", str(profile), "--name", "green", "--robust",
              "--plot", str(plot))
 
-    _step("3. the profile the camera and `balloon eval` will use")
+    _step("4. the profile the camera and `balloon eval` will use")
     _balloon("profile", "show", str(profile))
+
+    _step("5. run the same detector offline on the test scene")
+    _balloon("eval", str(scene), "--profile", str(profile), "--csv", str(out / "eval.csv"))
 
     print(f"\ndemo finished in {time.perf_counter() - started:.1f} s; files in {out}/ "
           f"(open {plot} to see the fit)")

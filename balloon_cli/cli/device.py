@@ -136,3 +136,42 @@ def sample(
         raise run.error
     if interrupted is not None:
         raise interrupted
+
+
+@app.command()
+def emulate(
+    video: Path = typer.Option(None, "--video", help="What the camera sees: a video file or an "
+                                                     "image pattern (looped). Default: a "
+                                                     "synthetic scene."),
+    fps: float = typer.Option(None, "--fps", min=0.1, help="Frame rate of the video "
+                                                           "[default: the file's own]."),
+    flash: Path = typer.Option(None, "--flash", help="Keep the camera's /flash in this "
+                                                     "directory (default: in memory)."),
+    realtime: bool = typer.Option(True, "--realtime/--virtual-time",
+                                  help="Let sleeps on the camera take wall time."),
+) -> None:
+    """Serve an emulated Nicla Vision on a pseudo-terminal until Ctrl-C.
+
+    Other tools connect to the printed device, e.g. mpremote connect /dev/pts/N, or
+    balloon sample --port /dev/pts/N.
+    """
+    import time
+
+    from balloon_cli.device.emulator import serve_pty
+    from balloon_cli.errors import VideoError
+
+    if video is not None and "%" not in str(video) and not video.exists():
+        raise VideoError(f"{video}: no such file", hint="pass a video file or an image "
+                                                        "pattern such as frames/image_%04d.jpg")
+    server = serve_pty(str(video) if video else None, fps=fps, realtime=realtime,
+                       flash_dir=str(flash) if flash else None)
+    _console.out.print(server.path, markup=False)
+    _console.err.print(f"emulated Nicla Vision on {server.path} (serial "
+                       f"{server.board.serial_number}); Ctrl-C stops it", markup=False)
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:  # Ctrl-C is how this command normally ends: exit 0
+        _console.err.print("emulator stopped", markup=False)
+    finally:
+        server.stop()

@@ -26,7 +26,7 @@ def show(
         _console.out.print_json(json.dumps({"path": str(path), **profiles.to_dict(p)}))
     else:
         _console.out.print(f"# {path}", markup=False)
-        _console.out.print(profiles.dumps(p), markup=False, end="")
+        _console.out.print(profiles.dumps(p), markup=False, end="", soft_wrap=True)
 
 
 @profile_app.command("list")
