@@ -10,7 +10,7 @@ from __future__ import annotations
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_USAGE = 2
-EXIT_THRESHOLD = 3  # reserved: a score below --fail-under
+EXIT_THRESHOLD = 3  # a score below --fail-under
 EXIT_INTERRUPTED = 130
 
 
@@ -57,3 +57,7 @@ class VideoError(BalloonError):
 
 class SceneError(BalloonError):
     """A synthetic scene name or a scene parameter is invalid."""
+
+
+class TruthError(BalloonError):
+    """A ground-truth file is missing, unreadable, malformed or ambiguous."""

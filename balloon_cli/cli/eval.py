@@ -1,8 +1,10 @@
-"""`balloon eval`: run the offline detector over a video or image sequence."""
+"""`balloon eval`: run the offline detector over a video or image sequence, and score it
+against a ground-truth file."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import typer
@@ -11,39 +13,115 @@ from rich.table import Table
 
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
+from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE
 from balloon_cli.evaluate import EvalReport, evaluate
+from balloon_cli.metrics import FAIL_UNDER_METRICS, Scores, check_fail_under
+
+COMPARE_CHOICES = ("legacy",)
 
 
 def _fmt(v: float | None, unit: str = " px") -> str:
     return "–" if v is None else f"{v:.2f}{unit}"
 
 
+def _share(v: float | None) -> str:
+    return "–" if v is None else f"{v:.3f}"
+
+
+def _summary_rows(report: EvalReport) -> list[tuple[str, str]]:
+    n = max(report.frames, 1)
+    return [
+        ("detected", f"{report.frames_detected}  ({100 * report.frames_detected / n:.1f}%)"),
+        ("tracking", f"{report.frames_tracking}  ({100 * report.frames_tracking / n:.1f}%)"),
+        ("lock switches", f"{report.lock_switches}  (steps > {report.switch_distance:g} px)"),
+        ("jitter (median / p95)", f"{_fmt(report.jitter_median)} / {_fmt(report.jitter_p95)}"),
+        ("speed", f"{report.fps:.1f} frames/s  ({report.seconds:.2f} s)"),
+    ]
+
+
+def _score_rows(s: Scores) -> list[tuple[str, str]]:
+    reacq = ("–" if s.reacquire_mean_frames is None else f"{s.reacquire_mean_frames:.1f}") + \
+        f"  ({len(s.reacquire_frames)} occlusions, {s.reacquire_failures} not re-acquired)"
+    return [
+        ("scored frames", f"{s.frames}  ({s.visible_frames} visible)"),
+        ("precision @20 px", _share(s.precision20)),
+        ("success AUC", _share(s.auc)),
+        ("success @IoU 0.5", _share(s.success50)),
+        ("recall (on target)", _share(s.recall)),
+        ("false-lock rate", (f"{_share(s.false_lock_rate)}  ({s.false_lock_frames} frames, "
+                            f"{s.hidden_lock_frames} while hidden)")),
+        ("centre error (mean / median)",
+         f"{_fmt(s.centre_error_mean_px)} / {_fmt(s.centre_error_median_px)}"),
+        ("target switches", str(s.target_switches)),
+        ("re-acquire (mean frames)", reacq),
+        ("MOTA", _share(s.mota)),
+    ]
+
+
 def _render(report: EvalReport) -> None:
     d = report.to_dict()
+    runs = [report] + ([report.compare] if report.compare is not None else [])
     table = Table(title=f"balloon eval (profile {report.profile}"
                         f"{', legacy' if report.legacy else ''})",
-                  show_header=False, title_justify="left")
+                  show_header=len(runs) > 1, title_justify="left")
     table.add_column(style="bold")
-    table.add_column()
-    n = max(report.frames, 1)
+    if len(runs) == 1:
+        table.add_column()
+    else:
+        table.add_column("default" if not report.legacy else "profile")
+        table.add_column("legacy")
     w, h = report.resolution_wh
     size = f"{w}x{h}"
     if report.resized:
         iw, ih = report.input_size_wh
         size += f" (resized from {iw}x{ih})"
-    table.add_row("source", report.source)
-    table.add_row("frames", f"{report.frames}  at {size}")
-    table.add_row("detected", f"{report.frames_detected}  ({100 * report.frames_detected / n:.1f}%)")
-    table.add_row("tracking", f"{report.frames_tracking}  ({100 * report.frames_tracking / n:.1f}%)")
-    table.add_row("lock switches", f"{report.lock_switches}  (steps > {report.switch_distance:g} px)")
-    table.add_row("jitter (median / p95)",
-                  f"{_fmt(report.jitter_median)} / {_fmt(report.jitter_p95)}")
-    table.add_row("speed", f"{report.fps:.1f} frames/s  ({report.seconds:.2f} s)")
+    pad = [""] * (len(runs) - 1)
+    table.add_row("source", report.source, *pad)
+    table.add_row("frames", f"{report.frames}  at {size}", *pad)
+    if report.truth is not None:
+        t = report.truth
+        what = f"{t.path} ({t.format}{', ' + t.target if t.target else ''})"
+        if report.frames_unlabelled:
+            what += f"; {report.frames_unlabelled} frames unlabelled"
+        table.add_row("truth", what, *pad)
+    columns = [_summary_rows(r) for r in runs]
+    if report.scores is not None:
+        columns = [c + _score_rows(r.scores) for c, r in zip(columns, runs)
+                   if r.scores is not None]
+    for k, (label, _) in enumerate(columns[0]):
+        table.add_row(label, *(c[k][1] for c in columns))
     if d["csv"]:
-        table.add_row("csv", d["csv"])
+        table.add_row("csv", d["csv"], *pad)
     if d["out"]:
-        table.add_row("annotated video", d["out"])
+        table.add_row("annotated video", d["out"], *pad)
+    if report.plot_paths:
+        table.add_row("plots", str(Path(report.plot_paths[0]).parent), *pad)
     _console.out.print(table)
+
+
+def _usage(message: str) -> typer.Exit:
+    _console.error(message)
+    return typer.Exit(EXIT_USAGE)
+
+
+def _parse_fail_under(items: list[str]) -> dict[str, float]:
+    limits: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise _usage(f"--fail-under {item!r}: expected METRIC=VALUE, e.g. precision20=0.8")
+        if name not in FAIL_UNDER_METRICS:
+            raise _usage(f"--fail-under: unknown metric {name!r} "
+                         f"(valid: {', '.join(FAIL_UNDER_METRICS)})")
+        try:
+            limit = float(value)
+        except ValueError:
+            limit = math.nan
+        if not math.isfinite(limit):
+            raise _usage(f"--fail-under {name}={value.strip()!r}: the limit must be a number")
+        limits[name] = limit
+    return limits
 
 
 @app.command("eval")
@@ -59,13 +137,46 @@ def eval_(
     start: int = typer.Option(0, "--start", help="First frame index (0-based)."),
     end: int = typer.Option(None, "--end", help="Stop before this frame index."),
     stride: int = typer.Option(1, "--stride", help="Take every N-th frame."),
+    truth: Path = typer.Option(None, "--truth", help="Ground truth to score against: "
+                               "MOTChallenge gt.txt, CSV frame,x,y,w,h[,visible] "
+                               "(balloon synth's), or CVAT XML 1.1."),
+    truth_id: int = typer.Option(None, "--truth-id", help="The target's id in a "
+                                 "MOTChallenge file (or CVAT track id)."),
+    truth_label: str = typer.Option(None, "--truth-label", help="The target's label in a "
+                                    "CVAT file."),
+    margin: float = typer.Option(10.0, "--margin", help="On target = track point inside "
+                                 "the truth box grown by this many pixels."),
+    plot: Path = typer.Option(None, "--plot", help="Write error.png, trajectory.png, "
+                              "precision.png and success.png into DIR (needs --truth)."),
+    fail_under: list[str] = typer.Option(None, "--fail-under", metavar="METRIC=VALUE",
+                                         help="Exit 3 when a score is below VALUE "
+                                         f"(repeatable; {', '.join(FAIL_UNDER_METRICS)})."),
+    compare: str = typer.Option(None, "--compare", metavar="legacy",
+                                help="Run the clip again with legacy = true and show both."),
 ) -> None:
     """Run the camera's detector offline, frame by frame, and summarise the track.
 
-    No ground truth is needed: it reports detections, lock time, lock switches and
-    the jitter of the locked track.
+    Without ground truth it reports detections, lock time, lock switches and the
+    jitter of the locked track. With --truth it also scores the track: precision at
+    20 px, success AUC, recall, false-lock rate, target switches, re-acquisition
+    time and MOTA (see balloon_cli.metrics for the rules).
     """
+    if compare is not None and compare not in COMPARE_CHOICES:
+        raise _usage(f"--compare: unknown value {compare!r} "
+                     f"(valid: {', '.join(COMPARE_CHOICES)})")
+    limits = _parse_fail_under(fail_under or [])
+    if not (math.isfinite(margin) and margin >= 0):
+        raise _usage(f"--margin must be >= 0 pixels, got {margin:g}")
+    for flag, value in (("--fail-under", limits), ("--plot", plot),
+                        ("--truth-id", truth_id), ("--truth-label", truth_label)):
+        if value is not None and value != {} and truth is None:
+            raise _usage(f"{flag} needs --truth FILE")
     kwargs = dict(start=start, end=end, stride=stride, csv_path=csv_path, out_path=out)
+    if truth is not None:
+        kwargs.update(truth=truth, truth_id=truth_id, truth_label=truth_label,
+                      margin_px=margin, plot_dir=plot)
+    if compare is not None:
+        kwargs.update(compare_legacy=True)
     if not as_json and _console.err.is_terminal:
         with Progress(TextColumn("eval"), BarColumn(), MofNCompleteColumn(),
                       TimeRemainingColumn(), console=_console.err, transient=True) as bar:
@@ -79,5 +190,10 @@ def eval_(
         report = evaluate(video, profile, **kwargs)
     if as_json:
         _console.out.print_json(json.dumps(report.to_dict()))
-        return
-    _render(report)
+    else:
+        _render(report)
+    if limits and report.scores is not None:
+        short = check_fail_under(report.scores, limits)
+        if short:
+            _console.error("below --fail-under: " + ", ".join(map(str, short)))
+            raise typer.Exit(EXIT_THRESHOLD)
