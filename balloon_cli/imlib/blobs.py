@@ -1,25 +1,40 @@
 """``img.find_blobs()`` on a GRAYSCALE mask, bit-exact with OpenMV 4.x firmware.
 
-Host algorithm: ``cv2.connectedComponentsWithStats(connectivity=4)`` gives the
-pixel sets (the firmware's scan-line flood fill finds the same 4-connected
-components); the seed grid (``x_stride``/``y_stride`` checkerboard) decides
-which components are found and their order (raster order of the first seed).
-Integer moments, perimeter and boxes come from horizontal runs, vectorised.
-Only the 20 "corner" extreme points depend on the flood fill's span order
-(ties are averaged with an integer running mean), so the span order is
-replayed per kept blob on the run graph. All float fields are float32 computed
-as the Cortex-M7 does (with fused multiply-adds where GCC contracts them).
+Host algorithm (all results identical to a literal replay of the firmware's flood fill):
+
+* Components: one labelled ``cv2.floodFill`` (4-connectivity) per found component,
+  started from the component's first seed (``x_stride``/``y_stride`` checkerboard) in
+  raster order, which is also the firmware's blob order; the fill gives the pixel
+  count and bounding box. More than 255 components fall back to
+  ``cv2.connectedComponentsWithStats``.
+* Horizontal runs of the whole mask (one ``findNonZero``), grouped per kept blob;
+  integer moments and the perimeter are vectorised over all runs of all blobs.
+* Only the 20 "corner" extreme points and the perimeter depend on the fill's span
+  order (tied extreme points are averaged with an integer running mean; a span is
+  re-scanned after each child found below). With one run per row (the usual case
+  after close/open) that order is known in closed form: the seed row, the rows above
+  it upwards, then the rows below it downwards. Otherwise it is the depth-first
+  pre-order of the run graph (``scipy.sparse.csgraph.depth_first_order``).
+* The min-area rectangle is evaluated for all blobs at once; the float32 fused
+  multiply-adds are exact (80-bit long double when available, else TwoSum).
+
+All float fields are float32 computed as the Cortex-M7 does (with fused
+multiply-adds where GCC contracts them). ``find_blobs`` is a pure function; the
+module memoises only constant tables and per-edge angles.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Sequence
+from dataclasses import dataclass, replace
+from functools import lru_cache
+from typing import Collection, Sequence
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import depth_first_order
 
 from ._f32 import f32, fma_f32, fma_f32_scalar
 
@@ -166,33 +181,76 @@ def _corner_z(x: int, y: int, i: int) -> float:
 
 def _point_rotate(x: int, y: int, r: float, cx: int, cy: int) -> tuple[int, int]:
     """``point_rotate``: rotate about (cx, cy), truncate to int16 like the C conversion."""
+    return _point_rotate_cs(x, y, _cosf(r), _sinf(r), cx, cy)
+
+
+def _point_rotate_cs(x: int, y: int, c: float, s: float, cx: int, cy: int) -> tuple[int, int]:
+    """:func:`_point_rotate` with ``cosf(r)``, ``sinf(r)`` given."""
     x -= cx
     y -= cy
-    c, s = _cosf(r), _sinf(r)
     nx = _add(_fma(float(x), c, -_mul(float(y), s)), float(cx))
     ny = _add(_fma(float(x), s, _mul(float(y), c)), float(cy))
     return int(nx), int(ny)
 
 
+# x87 80-bit long double (64-bit significand): an integer offset (|v| < 2**12) times a
+# float32 cos/sin, minus a float32, is exact there, so one rounding to float32 is a
+# correctly rounded fused multiply-add. This needs |cos|, |sin| to be 0 or >= 2**-26:
+# for edges with |dx|, |dy| < 2**11, fast_atan2f returns 0, +-pi (float32, sin ~ 8.7e-8)
+# or angles >= atan(1/2047) away from every multiple of pi/2 (tested in test_fast_paths).
+_LD_EXACT = np.finfo(np.longdouble).nmant >= 63
+
+
 def _rotate_many(px: NDArray[np.float64], py: NDArray[np.float64], c: NDArray[np.float64], s: NDArray[np.float64],
-                 cx: NDArray[np.float64], cy: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Vectorised :func:`_point_rotate` (px, py already relative to the centre)."""
-    ys = (py * s).astype(np.float32).astype(np.float64)
-    yc = (py * c).astype(np.float32).astype(np.float64)
-    nx = (fma_f32(px, c, -ys) + cx).astype(np.float32)
-    ny = (fma_f32(px, s, yc) + cy).astype(np.float32)
+                 cx: NDArray[np.float64], cy: NDArray[np.float64], small: bool = False
+                 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Vectorised :func:`_point_rotate` (px, py already relative to the centre).
+
+    ``small=True`` promises integer |px|, |py| < 2**12 (enables the long double path).
+    """
+    ys = (py * s).astype(np.float32)
+    yc = (py * c).astype(np.float32)
+    if small and _LD_EXACT:
+        pl = px.astype(np.longdouble)
+        fx = (pl * c - ys).astype(np.float32)
+        fy = (pl * s + yc).astype(np.float32)
+    else:
+        fx = fma_f32(px, c, -ys.astype(np.float64))
+        fy = fma_f32(px, s, yc.astype(np.float64))
+    nx = (fx.astype(np.float64) + cx).astype(np.float32)
+    ny = (fy.astype(np.float64) + cy).astype(np.float32)
     return np.trunc(nx).astype(np.int64), np.trunc(ny).astype(np.int64)
+
+
+@lru_cache(maxsize=1 << 16)
+def _edge_rotation(dy: int, dx: int) -> tuple[float, float, float, float, float]:
+    """-fast_atan2f of an edge and the cosf/sinf of that angle and of its negation (memoised)."""
+    r = -_fast_atan2f(float(dy), float(dx))
+    return r, _cosf(r), _sinf(r), _cosf(-r), _sinf(-r)
+
+
+@lru_cache(maxsize=1 << 16)
+def _edge_rotation_cols(dy: int, dx: int) -> tuple[float, float, float, float, float, float]:
+    """(c, s, -c, c', s', -c') of :func:`_edge_rotation` (c' and s' of the negated angle)."""
+    _, c, s, cb, sb = _edge_rotation(dy, dx)
+    return c, s, -c, cb, sb, -cb
+
+
+_NEXT_IDX = (np.arange(_N_CORNERS)[:, None] + np.arange(1, _N_CORNERS)[None, :]) % _N_CORNERS  # (i + j + 1) % n
 
 
 def _min_area_rectangle(corners: Sequence[tuple[int, int]]) -> tuple[tuple[int, int], ...]:
     """``point_min_area_rectangle`` over the 20 corners (the 20 x 19 rotations vectorised)."""
     n = len(corners)
     pts = np.asarray(corners, dtype=np.int64)
-    nxt = np.roll(pts, -1, axis=0)
-    r = np.array([-_fast_atan2f(float(b[1] - a[1]), float(b[0] - a[0])) for a, b in zip(pts, nxt)])
-    c = np.array([_cosf(v) for v in r])[:, None]
-    s = np.array([_sinf(v) for v in r])[:, None]
-    idx = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # (i + j + 1) % n
+    if n == _N_CORNERS:
+        idx = _NEXT_IDX
+    else:
+        idx = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
+    rot = [_edge_rotation(b[1] - a[1], b[0] - a[0]) for a, b in zip(corners, corners[1:] + corners[:1])]
+    cs = np.array([(e[1], e[2]) for e in rot], dtype=np.float64)
+    c = cs[:, 0:1]
+    s = cs[:, 1:2]
     centre = pts[:, None, :]
     rel = (pts[idx] - centre).astype(np.float64)
     rx, ry = _rotate_many(rel[..., 0], rel[..., 1], c, s, centre[..., 0].astype(np.float64), centre[..., 1].astype(np.float64))
@@ -202,9 +260,10 @@ def _min_area_rectangle(corners: Sequence[tuple[int, int]]) -> tuple[tuple[int, 
     maxy = np.maximum(ry.max(axis=1), pts[:, 1])
     area = (maxx - minx + 1) * (maxy - miny + 1)
     i = int(np.argmin(area))  # first minimum, as the strict "<" in the C loop
-    box = ((minx[i], miny[i]), (maxx[i], miny[i]), (maxx[i], maxy[i]), (minx[i], maxy[i]))
+    x0, x1, y0, y1 = int(minx[i]), int(maxx[i]), int(miny[i]), int(maxy[i])
     cx, cy = corners[i]
-    return tuple(_point_rotate(int(bx), int(by), -float(r[i]), cx, cy) for bx, by in box)
+    cb, sb = rot[i][3], rot[i][4]
+    return tuple(_point_rotate_cs(bx, by, cb, sb, cx, cy) for bx, by in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)))
 
 
 def _solidity(pixels: int, min_corners: Sequence[tuple[int, int]]) -> float:
@@ -247,124 +306,432 @@ def _wrap32(v: int) -> int:
     return ((int(v) + 2**31) % 2**32) - 2**31
 
 
-def _flood_fill(
-    start: int,
-    above: list[list[int]],
-    below: list[list[int]],
-    rl: list[int],
-    rr: list[int],
-    ry: list[int],
-    visited: NDArray[np.bool_],
-    nonmember: "_NonMember",
-    height: int,
-) -> tuple[list[int], int]:
-    """Replay the firmware's scan-line flood fill on the run graph.
+_COS_A = np.array(_COS, dtype=np.float64)[:, None]
+_SIN_A = np.array(_SIN, dtype=np.float64)[:, None]
+# Which span coordinate each angle's extreme point uses: 0 = left end, 1 = integer mid, 2 = right end.
+_SEL = np.array([0 if c > 0 else (1 if c == 0 else 2) for c in _COS], dtype=np.intp)
+# Flood fills with distinct labels in one uint8 mask: at most 255 components, then connectedComponents.
+_MAX_FLOOD_LABELS = 255
+# Optional computation groups of _measure_all and the Blob fields that need each one.
+_ALL_GROUPS = frozenset({"perimeter", "corners", "rotation", "roundness"})
+_GROUP_FIELDS = {
+    "perimeter": ("perimeter", "compactness"),
+    "corners": ("corners", "min_corners", "solidity"),
+    "rotation": ("rotation",),
+    "roundness": ("roundness", "elongation"),
+}
 
-    Spans are created in pre-order (runs above, then below, each in x order). The
-    perimeter follows the C loop exactly: every time a span is resumed after a child
-    found *below*, its row above is re-scanned from ``top_left`` and its non-member
-    pixels are counted again (and the span width again on the image's top row).
+
+@lru_cache(maxsize=64)
+def _init_corners(x_max: int, y_max: int) -> tuple[tuple[tuple[int, int], ...], tuple[float, ...]]:
+    """The firmware's initial corner of each angle (``IM_CLAMP(max * sign(t), 0, max)``) and its z."""
+    pts = tuple((x_max if not c < 0 else 0, y_max if not s < 0 else 0) for c, s in zip(_COS, _SIN))
+    return pts, tuple(_corner_z(px, py, i) for i, (px, py) in enumerate(pts))
+
+
+@lru_cache(maxsize=16)
+def _seed_pattern(h: int, w: int, x_stride: int, y_stride: int) -> NDArray[np.uint8]:
+    """255 at the seed pixels of the scan: rows ``0, y_stride, ...``; x = (y % x_stride) + k * x_stride."""
+    seed = np.zeros((h, w), dtype=np.uint8)
+    for y in range(0, h, y_stride):
+        seed[y, (y % x_stride) :: x_stride] = 255
+    seed.setflags(write=False)
+    return seed
+
+
+def _member_mask(g: NDArray[np.uint8], lo: int, hi: int, invert: bool) -> NDArray[np.uint8]:
+    """uint8 mask, 255 where ``lo <= g <= hi`` (xor ``invert``), else 0."""
+    if 0 <= lo <= 255 and 0 <= hi <= 255:
+        m = cv2.inRange(g, lo, hi)
+    else:
+        m = (((g >= lo) & (g <= hi)).view(np.uint8) * np.uint8(255)).astype(np.uint8)
+    return cv2.bitwise_not(m) if invert else m
+
+
+def _flood_components(member: NDArray[np.uint8], pts: NDArray[np.intc]):
+    """Components in firmware order via one labelled ``cv2.floodFill`` per found component.
+
+    A component is found from its first seed in raster order; the next component's
+    first seed is the next seed that no earlier fill reached.
 
     Returns:
-        (span order as run indices, perimeter).
+        (label image (H, W) uint8, list of (label, seed_x, seed_y, pixels, x, y, w, h)),
+        or None if there are more components than labels.
     """
-    order: list[int] = []
-    perimeter = 0
-    # frame: [run, next above candidate, next below candidate, top_left, n_below_children]
-    visited[start] = True
-    order.append(start)
-    stack = [[start, 0, 0, rl[start], 0]]
-    while stack:
-        fr = stack[-1]
-        j = fr[0]
-        cand = above[j]
-        pushed = False
-        while fr[1] < len(cand):
-            k = cand[fr[1]]
-            fr[1] += 1
-            if not visited[k]:
-                fr[3] = max(rl[k], fr[3]) + 1  # scanning resumes right after the found pixel
-                visited[k] = True
-                order.append(k)
-                stack.append([k, 0, 0, rl[k], 0])
-                pushed = True
+    h, w = member.shape
+    fill = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    flat = fill.reshape(-1)
+    fidx = (pts[:, 1] + 1) * (w + 2) + pts[:, 0] + 1
+    k = pts.shape[0]
+    comps = []
+    i = 0
+    label = 0
+    while True:
+        label += 1
+        if label > _MAX_FLOOD_LABELS:
+            return None
+        sx, sy = int(pts[i, 0]), int(pts[i, 1])
+        area, _, _, rect = cv2.floodFill(member, fill, (sx, sy), 0, 0, 0, 4 | cv2.FLOODFILL_MASK_ONLY | (label << 8))
+        comps.append((label, sx, sy, int(area), int(rect[0]), int(rect[1]), int(rect[2]), int(rect[3])))
+        # Next seed (raster order) that no fill reached: look a little ahead, then at the rest.
+        nxt = -1
+        for lo, hi in ((i + 1, i + 33), (i + 33, k)):
+            if lo >= k:
                 break
-        if pushed:
-            continue
-        cand = below[j]
-        while fr[2] < len(cand):
-            k = cand[fr[2]]
-            fr[2] += 1
-            if not visited[k]:
-                fr[4] += 1
-                visited[k] = True
-                order.append(k)
-                stack.append([k, 0, 0, rl[k], 0])
-                pushed = True
+            free = np.flatnonzero(flat[fidx[lo:hi]] == 0)
+            if free.size:
+                nxt = lo + int(free[0])
                 break
-        if pushed:
-            continue
-        # Span finished: add its perimeter contributions.
-        y, left, right = ry[j], rl[j], rr[j]
-        width = right - left + 1
-        nb = fr[4]
-        perimeter += 2
-        if y == 0:
-            perimeter += (1 + nb) * width
-        else:
-            perimeter += nonmember(y - 1, left, right, left) + nb * nonmember(y - 1, left, right, fr[3] if fr[3] > left else left)
-        perimeter += width if y == height - 1 else nonmember(y + 1, left, right, left)
-        stack.pop()
-    return order, perimeter
+        if nxt < 0:
+            return fill[1:-1, 1:-1], comps
+        i = nxt
 
 
-class _NonMember:
-    """Count non-member pixels of a row in [start, right] excluding the span ends."""
-
-    def __init__(self, member: NDArray[np.uint8]) -> None:
-        h, w = member.shape
-        self.prefix = np.zeros((h, w + 1), dtype=np.int64)
-        np.cumsum(member, axis=1, out=self.prefix[:, 1:])
-        self.rows = self.prefix.tolist()
-
-    def __call__(self, y: int, left: int, right: int, start: int) -> int:
-        lo = max(start, left + 1)
-        hi = right - 1
-        if hi < lo:
-            return 0
-        row = self.rows[y]
-        return (hi - lo + 1) - (row[hi + 1] - row[lo])
+def _cc_components(member: NDArray[np.uint8], pts: NDArray[np.intc]):
+    """Same as :func:`_flood_components` with ``cv2.connectedComponentsWithStats`` (any count)."""
+    _, labels, stats, _ = cv2.connectedComponentsWithStats(member, connectivity=4, ltype=cv2.CV_32S)
+    w = member.shape[1]
+    seed_flat = pts[:, 1].astype(np.int64) * w + pts[:, 0]
+    seed_lab = labels.reshape(-1)[seed_flat]
+    uniq, first = np.unique(seed_lab, return_index=True)
+    order = np.argsort(first, kind="stable")
+    comps = []
+    for lab_id, fi in zip(uniq[order].tolist(), first[order].tolist()):
+        st = stats[lab_id]
+        comps.append((lab_id, int(pts[fi, 0]), int(pts[fi, 1]), int(st[cv2.CC_STAT_AREA]), int(st[cv2.CC_STAT_LEFT]),
+                      int(st[cv2.CC_STAT_TOP]), int(st[cv2.CC_STAT_WIDTH]), int(st[cv2.CC_STAT_HEIGHT])))
+    return labels, comps
 
 
-def _corners(ls: NDArray[np.int64], rs: NDArray[np.int64], ys: NDArray[np.int64], x_max: int, y_max: int) -> list[tuple[int, int]]:
-    """The 20 extreme points, spans given in flood-fill order (ties: integer running mean)."""
-    cnt = rs - ls + 1
-    avg = ((ls + rs) * cnt // 2) // cnt
-    yf = ys.astype(np.float64)
-    out: list[tuple[int, int]] = []
+def _span_order(ry: NDArray[np.int64], rl: NDArray[np.int64], rr: NDArray[np.int64], w: int, start: int
+                ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """DFS pre-order and parents of the firmware's scan-line flood fill on one component's runs.
+
+    A span's children are the unvisited overlapping runs of the row above (in x
+    order), then of the row below, depth first. Runs are in raster order, so
+    "above in x order, then below in x order" is ascending run index, and
+    ``scipy.sparse.csgraph.depth_first_order`` (a true recursive-order DFS that
+    scans neighbours in stored order) gives exactly that pre-order.
+
+    Returns:
+        (run indices in fill order, parent run of every run; the start's is negative).
+    """
+    n = ry.shape[0]
+    key_l = ry * (w + 1) + rl
+    key_r = ry * (w + 1) + rr
+    a0 = np.searchsorted(key_r, (ry - 1) * (w + 1) + rl, "left")
+    a1 = np.searchsorted(key_l, (ry - 1) * (w + 1) + rr, "right")
+    b0 = np.searchsorted(key_r, (ry + 1) * (w + 1) + rl, "left")
+    b1 = np.searchsorted(key_l, (ry + 1) * (w + 1) + rr, "right")
+    na = a1 - a0
+    deg = na + (b1 - b0)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(deg, out=indptr[1:])
+    total = int(indptr[-1])
+    # Neighbour t of run j: a0[j] + t for t < na[j], then b0[j] + (t - na[j]).
+    owner = np.repeat(np.arange(n), deg)
+    t = np.arange(total) - indptr[owner]
+    indices = np.where(t < na[owner], a0[owner] + t, b0[owner] + (t - na[owner]))
+    graph = csr_matrix((np.ones(total, dtype=np.float64), indices.astype(np.int32), indptr.astype(np.int32)), shape=(n, n))
+    order, pred = depth_first_order(graph, start, directed=True, return_predecessors=True)
+    return order.astype(np.int64), pred.astype(np.int64)
+
+
+@lru_cache(maxsize=16)
+def _ys_table(h: int) -> NDArray[np.float64]:
+    """float32(y * sin_table[i]) for every row y < h: (20, h), as float64."""
+    return (np.arange(h, dtype=np.float64)[None, :] * _SIN_A).astype(np.float32).astype(np.float64)
+
+
+def _corner_sets(rl, rr, ry, rb, s1, width, rank, starts, nk: int, img_w: int, img_h: int,
+                 counts_l: list[int] | None = None, single_seed: list[tuple[int, int, int] | None] | None = None
+                 ) -> list[list[tuple[int, int]]]:
+    """The 20 extreme points of every blob: the minimum of x*cos + y*sin (float32, as the
+    firmware) over the spans' chosen ends; ties are averaged in fill order (``rank``).
+
+    ``single_seed[b]`` = (first run, top row, seed row) for a blob with one run per row
+    (its ties at 0 and 180 degrees are then resolved from lists), else None.
+    """
+    nruns = ry.shape[0]
+    ends = np.empty((3, nruns), dtype=np.int64)
+    ends[0] = rl
+    np.floor_divide(s1, width, out=ends[1])
+    ends[2] = rr
+    xs = ends[_SEL]
+    z = (xs * _COS_A + _ys_table(img_h)[:, ry]).astype(np.float32)
+    zmin = np.minimum.reduceat(z, starts, axis=1)
+    ties = z == (zmin[:, rb] if nk > 1 else zmin)
+    nties = np.add.reduceat(ties.view(np.uint8), starts, axis=1, dtype=np.int64)
+    last = np.maximum.reduceat(np.where(ties, np.arange(nruns), -1), starts, axis=1)
+    one_x = xs.reshape(-1)[last + (np.arange(_N_CORNERS) * nruns)[:, None]].tolist()
+    one_y = ry[last].tolist()
+    zmin_l, nties_l = zmin.tolist(), nties.tolist()
+    init, z0 = _init_corners(img_w - 1, img_h - 1)
+
+    corner_sets: list[list[tuple[int, int]]] = [[] for _ in range(nk)]
+    multi: list[tuple[int, int]] = []  # (angle, blob) whose ties must be replayed in fill order
     for i in range(_N_CORNERS):
-        c, s = _COS[i], _SIN[i]
-        xs = ls if c > 0 else (avg if c == 0 else rs)
-        ys_s = (yf * s).astype(np.float32).astype(np.float64)
-        z = (xs.astype(np.float64) * c + ys_s).astype(np.float32)
-        # IM_CLAMP(max * sign(t), 0, max): sign(0) is NaN, which clamps to max.
-        init = (x_max if not c < 0 else 0, y_max if not s < 0 else 0)
-        z0 = np.float32(_corner_z(init[0], init[1], i))
-        zmin = min(z0, z.min())
-        ties = np.flatnonzero(z == zmin)
-        if z0 == zmin:
-            px, py, n = init[0], init[1], 1
-            seq = ties
+        zr, nr, oxr, oyr, zi0 = zmin_l[i], nties_l[i], one_x[i], one_y[i], z0[i]
+        for b in range(nk):
+            zi = zr[b]
+            if zi0 < zi:
+                corner_sets[b].append(init[i])
+            elif zi0 > zi and nr[b] == 1:
+                corner_sets[b].append((oxr[b], oyr[b]))
+            else:
+                corner_sets[b].append(None)  # type: ignore[arg-type]
+                multi.append((i, b))
+    if not multi:
+        return corner_sets
+    rl_l, rr_l = (rl.tolist(), rr.tolist()) if single_seed is not None else ([], [])
+    # Ties to replay: (angle, blob) -> the tied ends in fill order.
+    groups: dict[tuple[int, int], tuple[list[int], list[int]]] = {}
+    generic = []
+    for i, b in multi:
+        seeds = single_seed[b] if single_seed is not None else None
+        if seeds is not None and i in (0, 10):
+            # One run per row, angle 0 / 180: z is exactly l / -r, the fill order is the
+            # seed row, the rows above it upwards, then the rows below it downwards.
+            st, y0, s_row = seeds
+            ends_l = (rl_l if i == 0 else rr_l)[st : st + counts_l[b]]
+            m = round(zmin_l[i][b]) if i == 0 else -round(zmin_l[i][b])
+            rows = [j for j, v in enumerate(ends_l) if v == m]
+            k = s_row - y0
+            order = [j for j in reversed(rows) if j <= k] + [j for j in rows if j > k]
+            groups[(i, b)] = ([m] * len(order), [y0 + j for j in order])
         else:
-            first = ties[0]
-            px, py, n = int(xs[first]), int(ys[first]), 1
-            seq = ties[1:]
-        for t in seq.tolist():
-            px = (int(xs[t]) + n * px) // (n + 1)
-            py = (int(ys[t]) + n * py) // (n + 1)
+            generic.append((i, b))
+    if generic:
+        mask = np.zeros((_N_CORNERS, nk), dtype=bool)
+        for i, b in generic:
+            mask[i, b] = True
+        ai, ri = np.nonzero(ties & mask[:, rb])
+        o = np.lexsort((rank[ri], rb[ri], ai))
+        ai, ri = ai[o], ri[o]
+        tx_all = xs[ai, ri].tolist()
+        ty_all = ry[ri].tolist()
+        grp = (ai * nk + rb[ri]).tolist()
+        pos = 0
+        total = len(grp)
+        for i, b in generic:  # same (angle, blob) order as the lexsort
+            key = i * nk + b
+            end = pos
+            while end < total and grp[end] == key:
+                end += 1
+            groups[(i, b)] = (tx_all[pos:end], ty_all[pos:end])
+            pos = end
+    for (i, b), (txs, tys) in groups.items():
+        if z0[i] == zmin_l[i][b]:
+            px, py = init[i]
+            k = 0
+        else:
+            px, py = txs[0], tys[0]
+            k = 1
+        n = 1
+        for tx, ty in zip(txs[k:], tys[k:]):
             n += 1
-        out.append((px, py))
+            if tx != px:
+                px += (tx - px) // n
+            if ty != py:
+                py += (ty - py) // n
+        corner_sets[b][i] = (px, py)
+    return corner_sets
+
+
+def _row_integral(member: NDArray[np.uint8]) -> NDArray[np.int32]:
+    """``cv2.integral`` (H + 1, W + 1) of a 0/255 mask (values are 255 x counts)."""
+    return cv2.integral(member, sdepth=cv2.CV_32S)
+
+
+def _members(integ: NDArray[np.int32], yy: NDArray[np.int64], a: NDArray[np.int64], b1: NDArray[np.int64]
+             ) -> NDArray[np.int64]:
+    """Member pixels in row yy, columns a .. b1 - 1, from :func:`_row_integral`."""
+    y1 = yy + 1
+    return (integ[y1, b1].astype(np.int64) - integ[yy, b1] - integ[y1, a] + integ[yy, a]) // 255
+
+
+def _measure_all(member: NDArray[np.uint8], labels: NDArray[np.integer], n_labels: int,
+                 kept: list[tuple[int, int, int, int, int, int, int, int]], need: frozenset[str] = frozenset()
+                 ) -> list[_Raw]:
+    """Every pre-merge field of the kept components, vectorised over all their runs.
+
+    ``need`` holds the optional groups to compute (all of them by default):
+    ``"perimeter"``, ``"corners"``, ``"rotation"``, ``"roundness"``.
+    """
+    need = need or _ALL_GROUPS
+    want_perimeter = "perimeter" in need
+    want_corners = "corners" in need
+    img_h, img_w = member.shape
+    nk = len(kept)
+    karr = np.array(kept, dtype=np.int64)
+    kl, ky, kh = karr[:, 0], karr[:, 5], karr[:, 7]
+
+    # Horizontal runs of the whole mask (raster order), restricted to kept components.
+    pad = cv2.copyMakeBorder(member, 0, 0, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    trans = cv2.findNonZero(cv2.bitwise_xor(pad[:, 1:], pad[:, :-1])).reshape(-1, 2).astype(np.int64)
+    ry = trans[0::2, 1]
+    rl = trans[0::2, 0]
+    rr = trans[1::2, 0] - 1
+    bmap = np.full(n_labels, -1, dtype=np.int64)
+    bmap[kl] = np.arange(nk)
+    rb = bmap[labels[ry, rl]]
+    if nk > 1 or int(rb.min()) < 0:
+        sel = np.flatnonzero(rb >= 0)
+        sel = sel[np.argsort(rb[sel], kind="stable")]  # grouped by blob, raster order inside
+        ry, rl, rr, rb = ry[sel], rl[sel], rr[sel], rb[sel]
+    nruns = ry.shape[0]
+    counts_l = np.bincount(rb, minlength=nk).tolist()
+    starts_l = [0] * nk
+    for b in range(1, nk):
+        starts_l[b] = starts_l[b - 1] + counts_l[b - 1]
+    starts = np.array(starts_l, dtype=np.intp)
+    width = rr - rl + 1
+
+    # Span (flood-fill) order. One run per row: the fill climbs from the seed row to
+    # the top, then descends, so each run below the seed row has one child below.
+    s_row = karr[:, 2][rb]
+    if want_corners:
+        rank = np.where(ry <= s_row, s_row - ry, ry - ky[rb])
+    if want_perimeter:
+        nb = ((ry >= s_row) & (ry < (ky + kh - 1)[rb])).astype(np.int64)
+        top_left = rl.copy()
+    for b in range(nk):
+        st, cnt = starts_l[b], counts_l[b]
+        _, sx, sy, _, _, y0, _, h = kept[b]
+        if cnt == h or not (want_corners or want_perimeter):
+            if want_perimeter and cnt == h and sy > y0:
+                j = st + sy - y0
+                top_left[j] = max(int(rl[j - 1]), int(rl[j])) + 1
+            continue
+        seg = slice(st, st + cnt)
+        sry, srl, srr = ry[seg], rl[seg], rr[seg]
+        start = int(np.searchsorted(sry * (img_w + 1) + srl, sy * (img_w + 1) + sx, "right") - 1)
+        order, pred = _span_order(sry, srl, srr, img_w, start)
+        if want_corners:
+            rk = np.empty(cnt, dtype=np.int64)
+            rk[order] = np.arange(order.shape[0])
+            rank[seg] = rk
+        if want_perimeter:
+            child = order[1:]
+            parent = pred[child]
+            down = sry[child] == sry[parent] + 1
+            last_above = np.full(cnt, -1, dtype=np.int64)
+            np.maximum.at(last_above, parent[~down], srl[child[~down]])
+            nb[seg] = np.bincount(parent[down], minlength=cnt)
+            top_left[seg] = np.where(last_above >= 0, np.maximum(last_above, srl) + 1, srl)
+
+    # Per-run sums, reduced per blob in one call: perimeter, x, y, xx, xy, yy.
+    terms = np.empty((6, nruns), dtype=np.int64)
+    s1 = terms[1]
+    np.multiply(rl + rr, width, out=s1)
+    s1 //= 2
+    np.multiply(ry, width, out=terms[2])
+    np.subtract(rr * (rr + 1) * (2 * rr + 1), rl * (rl - 1) * (2 * rl - 1), out=terms[3])
+    terms[3] //= 6
+    np.multiply(ry, s1, out=terms[4])
+    np.multiply(ry, terms[2], out=terms[5])
+    if want_perimeter:
+        # +2 per span, non-member pixels above (again for every child found below, from
+        # top_left) and below, excluding the span ends; the width on the top / bottom row.
+        # Member pixels next to a span belong to its blob; with one run per row they are
+        # the overlap with the previous / next run of the blob.
+        lo = rl + 1
+        hi = rr - 1
+        cnt_in = np.maximum(rr - lo, 0)
+        ov_up = np.zeros(nruns, dtype=np.int64)
+        ov_dn = np.zeros(nruns, dtype=np.int64)
+        if nruns > 1:
+            ov = np.maximum(np.minimum(hi[1:], rr[:-1]) - np.maximum(lo[1:], rl[:-1]) + 1, 0)
+            ov_up[1:] = ov
+            ov_dn[:-1] = np.maximum(np.minimum(hi[:-1], rr[1:]) - np.maximum(lo[:-1], rl[1:]) + 1, 0)
+            ov_up[starts] = 0
+            ov_dn[starts[1:] - 1] = 0
+            ov_dn[-1] = 0
+        nm_above = cnt_in - ov_up
+        nm_below = cnt_in - ov_dn
+        nm_again = nm_above.copy()
+        integ = None
+        for b in range(nk):
+            st, cnt = starts_l[b], counts_l[b]
+            _, _, sy, _, _, y0, _, h = kept[b]
+            if cnt == h:
+                if sy > y0:  # the seed span re-scans the row above from top_left
+                    j = st + sy - y0
+                    lo2, h2 = int(top_left[j]), int(hi[j])
+                    c2 = h2 - lo2 + 1
+                    ov2 = max(min(h2, int(rr[j - 1])) - max(lo2, int(rl[j - 1])) + 1, 0)
+                    nm_again[j] = c2 - ov2 if c2 > 0 else 0
+                continue
+            # Several runs per row: count member pixels from an integral image.
+            seg = slice(st, st + cnt)
+            if integ is None:
+                integ = _row_integral(member)
+            pos = cnt_in[seg] > 0
+            sry, slo, srr = ry[seg], lo[seg], rr[seg]
+            nm_above[seg] = cnt_in[seg] - np.where(pos, _members(integ, np.maximum(sry - 1, 0), slo, srr), 0)
+            nm_below[seg] = cnt_in[seg] - np.where(pos, _members(integ, np.minimum(sry + 1, img_h - 1), slo, srr), 0)
+            stl = top_left[seg]
+            late = np.flatnonzero(stl > slo)
+            again = nm_above[seg].copy()
+            if late.size:
+                lo2 = stl[late]
+                c2 = srr[late] - lo2
+                again[late] = np.where(c2 > 0, c2 - _members(integ, np.maximum(sry[late] - 1, 0), lo2, srr[late]), 0)
+            nm_again[seg] = again
+        top = nm_above + nb * nm_again
+        bottom = nm_below
+        if int(ry.min()) == 0 or int(ry.max()) == img_h - 1:
+            top = np.where(ry == 0, (1 + nb) * width, top)
+            bottom = np.where(ry == img_h - 1, width, bottom)
+        np.add(top, bottom, out=terms[0])
+        terms[0] += 2
+    else:
+        terms[0] = 0
+    seg_sums = np.add.reduceat(terms, starts, axis=1).T.tolist()
+
+    corner_sets: list[list[tuple[int, int]] | None] = [None] * nk
+    if want_corners:
+        single_seed = [(starts_l[b], kept[b][5], kept[b][2]) if counts_l[b] == kept[b][7] else None for b in range(nk)]
+        corner_sets = _corner_sets(rl, rr, ry, rb, s1, width, rank, starts, nk, img_w, img_h, counts_l, single_seed)
+
+    out: list[_Raw] = []
+    for b in range(nk):
+        perimeter, cxs, cys, sxx, sxy, syy = seg_sums[b]
+        _, _, _, n, x0, y0, bw, bh = kept[b]
+        fn = f32(float(n))
+        b_mx = _div(f32(float(cxs)), fn)
+        b_my = _div(f32(float(cys)), fn)
+        mx, my = round(b_mx), round(b_my)
+        sa = _wrap32(sxx - 2 * mx * cxs + n * mx * mx)
+        sb = _wrap32(sxy - (mx * cys + my * cxs) + n * mx * my)
+        sc = _wrap32(syy - 2 * my * cys + n * my * my)
+        if "rotation" in need:
+            rotation = _div(_fast_atan2f(f32(2.0 * sb), f32(float(sa - sc))), 2.0) if sa != sc else 0.0
+        else:
+            rotation = 0.0
+        roundness = _calc_roundness(f32(float(sa)), f32(float(sb)), f32(float(sc))) if "roundness" in need else 0.0
+        out.append(_Raw(
+            x=x0, y=y0, w=bw, h=bh, pixels=n, perimeter=perimeter, code=1, count=1, corners=corner_sets[b],
+            cxf=b_mx, cyf=b_my, rotation=rotation, roundness=roundness,
+            cx_acc=_mul(b_mx, fn), cy_acc=_mul(b_my, fn),
+            rot_acc_x=_mul(_cosf(rotation), fn), rot_acc_y=_mul(_sinf(rotation), fn),
+            round_acc=_mul(roundness, fn),
+        ))
     return out
+
+
+_BLOB_FIELDS = frozenset(Blob.__dataclass_fields__)
+
+
+def _needed_groups(fields: Collection[str] | None) -> frozenset[str]:
+    if fields is None:
+        return _ALL_GROUPS
+    if isinstance(fields, str):
+        fields = (fields,)
+    unknown = set(fields) - _BLOB_FIELDS
+    if unknown:
+        raise ValueError(f"unknown blob field(s) {sorted(unknown)}; valid: {sorted(_BLOB_FIELDS)}")
+    return frozenset(g for g, names in _GROUP_FIELDS.items() if set(names) & set(fields))
 
 
 def find_blobs(
@@ -377,8 +744,13 @@ def find_blobs(
     y_stride: int = 1,
     threshold: tuple[int, int] = (127, 255),
     invert: bool = False,
+    *,
+    fields: Collection[str] | None = None,
 ) -> list[Blob]:
     """``img.find_blobs([threshold], ...)`` on a GRAYSCALE image, ROI = whole image.
+
+    A pure function of its arguments (the module only memoises constant tables and
+    the per-edge angles of the min-area rectangle), so callers may cache results.
 
     Args:
         mask: (H, W) uint8 GRAYSCALE image (typically a 0/255 mask).
@@ -389,121 +761,49 @@ def find_blobs(
         x_stride, y_stride: seed grid; row y seeds at x = (y % x_stride) + k * x_stride.
         threshold: inclusive (lo, hi) grayscale range of member pixels.
         invert: invert the threshold test.
+        fields: optional names of the :class:`Blob` fields the caller reads. ``None``
+            (default) computes every field exactly. Otherwise the costly groups nobody
+            asked for are skipped and their fields hold placeholders: ``perimeter`` -1,
+            ``compactness`` / ``rotation`` / ``roundness`` / ``elongation`` / ``solidity``
+            NaN, ``corners`` / ``min_corners`` empty tuples. Requested fields (and all
+            cheap ones: box, pixels, centroid, density, area, code, count) are exact.
+            Groups: perimeter -> perimeter, compactness; corners -> corners,
+            min_corners, solidity; rotation -> rotation; roundness -> roundness, elongation.
 
     Returns:
         Blobs in the firmware's output order.
+
+    Raises:
+        ValueError: for a bad mask, stride or field name.
     """
+    need = _needed_groups(fields)
     g = np.asarray(mask)
     if g.ndim != 2 or g.dtype != np.uint8:
         raise ValueError(f"expected an (H, W) uint8 GRAYSCALE image, got {g.dtype} {g.shape}")
     if x_stride < 1 or y_stride < 1:
         raise ValueError("x_stride and y_stride must be >= 1")
     H, W = g.shape
-    lo, hi = int(threshold[0]), int(threshold[1])
-    member = ((g >= lo) & (g <= hi)) ^ bool(invert)
-    if not member.any():
+    member = _member_mask(np.ascontiguousarray(g), int(threshold[0]), int(threshold[1]), bool(invert))
+    if cv2.countNonZero(member) == 0:
         return []
-    m8 = member.view(np.uint8)
-    _, labels, stats, _ = cv2.connectedComponentsWithStats(m8, connectivity=4, ltype=cv2.CV_32S)
-
-    # Seeds: which components are found, in raster order of their first seed.
-    seed = np.zeros((H, W), dtype=bool)
-    for y in range(0, H, y_stride):
-        seed[y, (y % x_stride) :: x_stride] = True
-    seed &= member
-    seed_flat = np.flatnonzero(seed)
-    if seed_flat.size == 0:
+    pts = cv2.findNonZero(cv2.bitwise_and(member, _seed_pattern(H, W, int(x_stride), int(y_stride))))
+    if pts is None:
         return []
-    seed_lab = labels.ravel()[seed_flat]
-    uniq, first = np.unique(seed_lab, return_index=True)
-    found = uniq[np.argsort(first)]
-    first_seed = dict(zip(uniq.tolist(), seed_flat[first].tolist()))
-
-    # Pre-merge filter on box area and pixel count.
-    bw, bh, bp = stats[found, cv2.CC_STAT_WIDTH], stats[found, cv2.CC_STAT_HEIGHT], stats[found, cv2.CC_STAT_AREA]
-    kept = found[(bw.astype(np.int64) * bh >= area_threshold) & (bp >= pixels_threshold)]
-    if kept.size == 0:
+    pts = pts.reshape(-1, 2)
+    found = _flood_components(member, pts)
+    if found is None:
+        found = _cc_components(member, pts)
+        n_labels = int(found[0].max()) + 1
+    else:
+        n_labels = _MAX_FLOOD_LABELS + 1
+    labels, comps = found
+    kept = [c for c in comps if c[6] * c[7] >= area_threshold and c[3] >= pixels_threshold]
+    if not kept:
         return []
-
-    # Horizontal runs (raster order), their labels and per-run integer sums.
-    padded = np.zeros((H, W + 2), dtype=np.int8)
-    padded[:, 1:-1] = m8
-    d = np.diff(padded, axis=1)
-    ry, rl = np.nonzero(d == 1)
-    _, re = np.nonzero(d == -1)
-    rr = re - 1
-    ry, rl, rr = ry.astype(np.int64), rl.astype(np.int64), rr.astype(np.int64)
-    rlab = labels[ry, rl]
-    cnt = rr - rl + 1
-    s1 = (rl + rr) * cnt // 2
-    s2 = (rr * (rr + 1) * (2 * rr + 1) - rl * (rl - 1) * (2 * rl - 1)) // 6
-
-    nlab = stats.shape[0]
-
-    def by_label(v: NDArray[np.int64]) -> NDArray[np.int64]:
-        return np.bincount(rlab, weights=v.astype(np.float64), minlength=nlab).astype(np.int64)
-
-    sum_x, sum_y = by_label(s1), by_label(ry * cnt)
-    sum_xx, sum_xy, sum_yy = by_label(s2), by_label(ry * s1), by_label(ry * ry * cnt)
-
-    # Run adjacency (overlapping runs in the rows above / below) for the span order.
-    key_l = ry * (W + 1) + rl
-    key_r = ry * (W + 1) + rr
-    a0 = np.searchsorted(key_r, (ry - 1) * (W + 1) + rl, "left")
-    a1 = np.searchsorted(key_l, (ry - 1) * (W + 1) + rr, "right")
-    b0 = np.searchsorted(key_r, (ry + 1) * (W + 1) + rl, "left")
-    b1 = np.searchsorted(key_l, (ry + 1) * (W + 1) + rr, "right")
-    visited = np.zeros(ry.size, dtype=bool)
-    nonmember = _NonMember(m8)
-    rl_l, rr_l, ry_l = rl.tolist(), rr.tolist(), ry.tolist()
-    above = [list(range(x0, x1)) for x0, x1 in zip(a0.tolist(), a1.tolist())]
-    below = [list(range(x0, x1)) for x0, x1 in zip(b0.tolist(), b1.tolist())]
-
-    blobs: list[_Raw] = []
-    for lab_id in kept.tolist():
-        sflat = first_seed[lab_id]
-        sy, sx = divmod(sflat, W)
-        start = int(np.searchsorted(key_l, sy * (W + 1) + sx, "right") - 1)
-        order, perimeter = _flood_fill(start, above, below, rl_l, rr_l, ry_l, visited, nonmember, H)
-        oi = np.asarray(order)
-        corners = _corners(rl[oi], rr[oi], ry[oi], W - 1, H - 1)
-        n = int(stats[lab_id, cv2.CC_STAT_AREA])
-        cxs, cys = int(sum_x[lab_id]), int(sum_y[lab_id])
-        b_mx = _div(f32(float(cxs)), f32(float(n)))
-        b_my = _div(f32(float(cys)), f32(float(n)))
-        mx, my = int(np.rint(b_mx)), int(np.rint(b_my))
-        sa = _wrap32(int(sum_xx[lab_id]) - 2 * mx * cxs + n * mx * mx)
-        sb = _wrap32(int(sum_xy[lab_id]) - (mx * cys + my * cxs) + n * mx * my)
-        sc = _wrap32(int(sum_yy[lab_id]) - 2 * my * cys + n * my * my)
-        rotation = _div(_fast_atan2f(f32(2.0 * sb), f32(float(sa - sc))), 2.0) if sa != sc else 0.0
-        roundness = _calc_roundness(f32(float(sa)), f32(float(sb)), f32(float(sc)))
-        fn = f32(float(n))
-        blobs.append(
-            _Raw(
-                x=int(stats[lab_id, cv2.CC_STAT_LEFT]),
-                y=int(stats[lab_id, cv2.CC_STAT_TOP]),
-                w=int(stats[lab_id, cv2.CC_STAT_WIDTH]),
-                h=int(stats[lab_id, cv2.CC_STAT_HEIGHT]),
-                pixels=n,
-                perimeter=perimeter,
-                code=1,
-                count=1,
-                corners=corners,
-                cxf=b_mx,
-                cyf=b_my,
-                rotation=rotation,
-                roundness=roundness,
-                cx_acc=_mul(b_mx, fn),
-                cy_acc=_mul(b_my, fn),
-                rot_acc_x=_mul(_cosf(rotation), fn),
-                rot_acc_y=_mul(_sinf(rotation), fn),
-                round_acc=_mul(roundness, fn),
-            )
-        )
-
+    blobs = _measure_all(member, labels, n_labels, kept, need)
     if merge:
         blobs = _merge(blobs, int(margin))
-    return [_finish(b) for b in blobs]
+    return _finish_all(blobs, need)
 
 
 def _overlap(a: _Raw, x: int, y: int, w: int, h: int) -> bool:
@@ -531,7 +831,7 @@ def _merge(blobs: list[_Raw], margin: int) -> list[_Raw]:
                 tx, ty = _sat16(other.x - margin), _sat16(other.y - margin)
                 tw, th = _usat15(other.w + 2 * margin), _usat15(other.h + 2 * margin)
                 if _overlap(cur, tx, ty, tw, th):
-                    for i in range(_N_CORNERS):
+                    for i in range(_N_CORNERS if cur.corners is not None else 0):
                         z_dst = _corner_z(cur.corners[i][0], cur.corners[i][1], i)
                         # The firmware multiplies the source's y by cos_table too.
                         ox, oy = other.corners[i]
@@ -565,10 +865,78 @@ def _merge(blobs: list[_Raw], margin: int) -> list[_Raw]:
             return out
 
 
-def _finish(b: _Raw) -> Blob:
+def _rotate_trunc(px: NDArray[np.float64], py: NDArray[np.float64], cs: NDArray[np.float64], sc: NDArray[np.float64],
+                  small: bool) -> NDArray[np.float32]:
+    """Fused multiply-adds of :func:`_point_rotate` for both coordinates at once.
+
+    Returns float32 ``[fma(px, c, -fl(py*s)), fma(px, s, fl(py*c))]`` stacked on a new
+    first axis; ``cs`` = [c, s] and ``sc`` = [s, -c] broadcast against that axis.
+    """
+    g = (py[None] * sc).astype(np.float32)  # fl(py*s), fl(py*-c) = -fl(py*c)
+    if small and _LD_EXACT:
+        return (px[None].astype(np.longdouble) * cs - g).astype(np.float32)
+    return fma_f32(px[None], cs, -g.astype(np.float64)).astype(np.float32)
+
+
+def _min_area_rectangles(corner_sets: list[list[tuple[int, int]]]) -> list[tuple[tuple[int, int], ...]]:
+    """:func:`_min_area_rectangle` of several blobs at once (identical results).
+
+    For each edge i, every corner is rotated about corner i (itself included, which maps
+    to itself), truncated, and boxed. Rounding to float32, adding the integer centre and
+    truncating are all monotone, so the box extremes are taken on the fused-multiply-add
+    results first and converted afterwards.
+    """
+    nk = len(corner_sets)
+    flat: list[float] = []
+    for cs in corner_sets:
+        for (ax, ay), (bx, by) in zip(cs, cs[1:] + cs[:1]):
+            flat.append(ax)
+            flat.append(ay)
+            flat.extend(_edge_rotation_cols(by - ay, bx - ax))
+    arr = np.array(flat, dtype=np.float64).reshape(nk, _N_CORNERS, 8)  # x, y, c, s, -c, c', s', -c'
+    cols = arr.transpose(2, 0, 1)[..., None]  # (8, K, 20, 1)
+    x, y = arr[..., 0], arr[..., 1]
+    # |coordinates| < 1024: edge components < 2**11 and every offset below < 2**12.
+    small = float(np.abs(arr[..., :2]).max()) < 1024
+    px = x[:, None, :] - x[:, :, None]  # (K, centre i, point j)
+    py = y[:, None, :] - y[:, :, None]
+    f = _rotate_trunc(px, py, cols[2:4], cols[3:5], small)  # (2, K, 20, 20)
+    ext = np.concatenate([f.min(axis=3), f.max(axis=3)])  # minx, miny, maxx, maxy: (4, K, 20)
+    ext = (ext.astype(np.float64) + np.concatenate([x[None], y[None], x[None], y[None]])).astype(np.float32)
+    minx, miny, maxx, maxy = np.trunc(ext).astype(np.int64)
+    area = (maxx - minx + 1) * (maxy - miny + 1)
+    best = np.argmin(area, axis=1)  # first minimum, as the strict "<" in the C loop
+    k = np.arange(nk)
+    x0, x1, y0, y1 = minx[k, best], maxx[k, best], miny[k, best], maxy[k, best]
+    cen = arr[k, best]  # (K, 8): the rotation centre and the angles of edge best
+    cx, cy = cen[:, 0:1], cen[:, 1:2]
+    bx = np.stack([x0, x1, x1, x0], axis=1) - cx
+    by = np.stack([y0, y0, y1, y1], axis=1) - cy
+    back = cen.T[:, :, None]  # (8, K, 1)
+    f = _rotate_trunc(bx, by, back[5:7], back[6:8], small)
+    nx = np.trunc((f[0].astype(np.float64) + cx).astype(np.float32)).astype(np.int64).tolist()
+    ny = np.trunc((f[1].astype(np.float64) + cy).astype(np.float32)).astype(np.int64).tolist()
+    return [tuple(zip(a, b)) for a, b in zip(nx, ny)]
+
+
+def _finish_all(blobs: list[_Raw], need: frozenset[str] = _ALL_GROUPS) -> list[Blob]:
+    """Apply the ``py_image.c`` method formulas to every blob (placeholders outside ``need``)."""
+    if not blobs:
+        return []
+    if "corners" not in need:
+        return [_finish(b, (), need) for b in blobs]
+    rects = _min_area_rectangles([b.corners for b in blobs])
+    return [_finish(b, mc, need) for b, mc in zip(blobs, rects)]
+
+
+def _finish(b: _Raw, min_corners: tuple[tuple[int, int], ...] | None = None,
+            need: frozenset[str] = _ALL_GROUPS) -> Blob:
     """Apply the ``py_image.c`` method formulas."""
+    if need != _ALL_GROUPS:
+        return _finish_partial(b, min_corners, need)
     area = b.w * b.h
-    min_corners = _min_area_rectangle(b.corners)
+    if min_corners is None:
+        min_corners = _min_area_rectangle(b.corners)
     per = f32(float(b.perimeter))
     four_pi_n = _mul(_mul(4.0, _PI), f32(float(b.pixels)))
     compactness = _div(four_pi_n, _mul(per, per)) if b.perimeter else 0.0
@@ -592,6 +960,23 @@ def _finish(b: _Raw) -> Blob:
         code=b.code,
         count=b.count,
         area=area,
-        corners=tuple(b.corners),
+        corners=tuple(b.corners) if b.corners is not None else (),
         min_corners=min_corners,
     )
+
+
+def _finish_partial(b: _Raw, min_corners: tuple[tuple[int, int], ...] | None, need: frozenset[str]) -> Blob:
+    """:func:`_finish` with placeholders for the groups outside ``need``."""
+    have_corners = "corners" in need
+    full = _finish(b, min_corners if have_corners else ((0, 0),) * 4)
+    nan = math.nan
+    changes: dict[str, object] = {}
+    if not have_corners:
+        changes.update(corners=(), min_corners=(), solidity=nan)
+    if "perimeter" not in need:
+        changes.update(perimeter=-1, compactness=nan)
+    if "rotation" not in need:
+        changes.update(rotation=nan)
+    if "roundness" not in need:
+        changes.update(roundness=nan, elongation=nan)
+    return replace(full, **changes)

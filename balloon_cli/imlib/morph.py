@@ -5,10 +5,14 @@ coordinates are clamped at the borders (replicate, so border pixels can count
 several times); every output pixel reads only the unmodified input. Erode writes
 0 or keeps the original value, dilate writes 255 or keeps it. With threshold t:
 erode clears a pixel when fewer than n - t window pixels are set, dilate sets it
-when more than t are (n = (2k + 1)^2). threshold 0 is the usual min/max filter.
+when more than t are (n = (2k + 1)^2). threshold 0 is the usual min/max filter,
+done with OpenCV (``BORDER_REPLICATE``); on 0/255 masks ``close``/``open`` are just two
+OpenCV passes.
 """
 
 from __future__ import annotations
+
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -28,6 +32,20 @@ def _check_k(k: int) -> int:
     if int(k) < 0:
         raise ValueError(f"kernel size must be >= 0, got {k}")
     return int(k)
+
+
+@lru_cache(maxsize=16)
+def _kernel(k: int) -> NDArray[np.uint8]:
+    kernel = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
+    kernel.setflags(write=False)
+    return kernel
+
+
+def _set255(g: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """255 where g is non-zero; ``g`` itself when it is already a 0/255 mask."""
+    set255 = cv2.threshold(g, 0, 255, cv2.THRESH_BINARY)[1]
+    # On a 0/255 mask the result equals g: then erode/dilate need no AND/OR with g.
+    return g if cv2.countNonZero(cv2.bitwise_xor(set255, g)) == 0 else set255
 
 
 def _set_count(set_mask: NDArray[np.uint8], k: int) -> NDArray[np.int32]:
@@ -69,14 +87,15 @@ def erode(gray: NDArray[np.uint8], k: int, threshold: int = 0) -> NDArray[np.uin
     """
     g = _gray(gray)
     k = _check_k(k)
-    set_mask = (g > 0).view(np.uint8)
     if threshold == 0:
-        kernel = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
-        keep = cv2.erode(set_mask, kernel, borderType=cv2.BORDER_REPLICATE) if k else set_mask
-    else:
-        n = (2 * k + 1) ** 2
-        keep = _set_count(set_mask, k) >= n - int(threshold)
-    return np.where(keep.astype(bool), g, np.uint8(0)).astype(np.uint8)
+        # keep iff the whole clamped window is set: min filter of the 0/255 set mask, then AND.
+        set255 = _set255(g)
+        keep = cv2.erode(set255, _kernel(k), borderType=cv2.BORDER_REPLICATE)
+        return keep if set255 is g and k else cv2.bitwise_and(g, keep)
+    set_mask = (g > 0).view(np.uint8)
+    n = (2 * k + 1) ** 2
+    keep = _set_count(set_mask, k) >= n - int(threshold)
+    return np.where(keep, g, np.uint8(0)).astype(np.uint8)
 
 
 def dilate(gray: NDArray[np.uint8], k: int, threshold: int = 0) -> NDArray[np.uint8]:
@@ -92,13 +111,25 @@ def dilate(gray: NDArray[np.uint8], k: int, threshold: int = 0) -> NDArray[np.ui
     """
     g = _gray(gray)
     k = _check_k(k)
-    set_mask = (g > 0).view(np.uint8)
     if threshold == 0:
-        kernel = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
-        on = cv2.dilate(set_mask, kernel, borderType=cv2.BORDER_REPLICATE) if k else set_mask
-    else:
-        on = _set_count(set_mask, k) > int(threshold)
-    return np.where(on.astype(bool), np.uint8(255), g).astype(np.uint8)
+        # set iff any clamped window pixel is set: max filter of the 0/255 set mask, then OR.
+        set255 = _set255(g)
+        on = cv2.dilate(set255, _kernel(k), borderType=cv2.BORDER_REPLICATE)
+        return on if set255 is g and k else cv2.bitwise_or(g, on)
+    set_mask = (g > 0).view(np.uint8)
+    on = _set_count(set_mask, k) > int(threshold)
+    return np.where(on, np.uint8(255), g).astype(np.uint8)
+
+
+def _binary_pair(gray: NDArray[np.uint8], k: int, first_dilate: bool) -> NDArray[np.uint8] | None:
+    """close/open with threshold 0 and k > 0 of a 0/255 mask in two OpenCV passes, else None."""
+    g = _gray(gray)
+    if k <= 0 or _set255(g) is not g:
+        return None
+    kernel = _kernel(k)
+    if first_dilate:
+        return cv2.erode(cv2.dilate(g, kernel, borderType=cv2.BORDER_REPLICATE), kernel, borderType=cv2.BORDER_REPLICATE)
+    return cv2.dilate(cv2.erode(g, kernel, borderType=cv2.BORDER_REPLICATE), kernel, borderType=cv2.BORDER_REPLICATE)
 
 
 def open_(gray: NDArray[np.uint8], k: int, threshold: int = 0) -> NDArray[np.uint8]:
@@ -112,6 +143,10 @@ def open_(gray: NDArray[np.uint8], k: int, threshold: int = 0) -> NDArray[np.uin
     Returns:
         New (H, W) uint8 image.
     """
+    if threshold == 0:
+        fast = _binary_pair(gray, _check_k(k), first_dilate=False)
+        if fast is not None:
+            return fast
     return dilate(erode(gray, k, threshold), k, threshold)
 
 
@@ -126,6 +161,10 @@ def close(gray: NDArray[np.uint8], k: int, threshold: int = 0) -> NDArray[np.uin
     Returns:
         New (H, W) uint8 image.
     """
+    if threshold == 0:
+        fast = _binary_pair(gray, _check_k(k), first_dilate=True)
+        if fast is not None:
+            return fast
     return erode(dilate(gray, k, threshold), k, threshold)
 
 

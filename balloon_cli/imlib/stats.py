@@ -7,14 +7,19 @@ multiply-add from the lowest bin up; ``mean = floor(avg)``. That equals the
 floor of the exact mean except, sometimes, when the exact mean is (close to) an
 integer.
 
-:func:`grid_means` is the fast path of the detector: exact integer sums per
-cell, and the float32 emulation only for cells whose exact mean is close enough
-to an integer that the float32 error could change the floor.
+:func:`grid_means` and :func:`grid_channel_means`: exact integer sums per cell, and
+the float32 emulation only for cells whose exact mean is close enough to an integer
+that the float32 error could change the floor (for N < 508 pixels: only exact-integer
+means). :func:`ab_grid_means_bgr` / :func:`ab_grid_means_rgb565` are the detector's
+fused per-frame path (frame -> A/B means of every cell, no L, A, B image).
 """
 
 from __future__ import annotations
 
+import math
+from array import array
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Sequence
 
 import cv2
@@ -22,8 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._f32 import f32, fma_f32, fma_f32_scalar
+from .lab import _check_board, lab_table
 
-__all__ = ["Statistics", "grid_means", "grid_channel_means", "statistics"]
+__all__ = ["Statistics", "ab_grid_means_bgr", "ab_grid_means_rgb565", "grid_means", "grid_channel_means", "statistics"]
 
 _F32 = np.float32
 # (channel index, number of bins, value of bin 0)
@@ -32,6 +38,21 @@ _CHANNELS: tuple[tuple[int, int, int], ...] = ((0, 101, 0), (1, 256, -128), (2, 
 # of 2**-(ceil(log2 N) + 24) below 2**9), so float64 then float32 is a true fma.
 _PLAIN_FMA_MAX_N = 1 << 20
 _U = 2.0**-24
+# Channel values are within +-128, so every partial sum of the firmware's loop is within
+# 128 * (1 + 3u). Each fused multiply-add rounds once (relative error <= u) and each
+# probability count * float32(1/N) carries <= 2u: |float32 mean - exact mean| <=
+# u * 128 * (nonzero_bins + 2) * (1 + 2**-10), with nonzero_bins <= min(N, 256). floor()
+# can only differ from floor(exact) when the exact mean is within that of an integer.
+_MAX_ABS_VALUE = 128
+
+
+def _risky_distance(n: int) -> float:
+    """Cells of N pixels whose channel sum is within this of a multiple of N need the emulation."""
+    return _U * _MAX_ABS_VALUE * (min(n, 256) + 2) * (1 + 2.0**-10) * n
+
+
+# Largest N for which _risky_distance(N) < 1, i.e. only exact-integer means are risky.
+_RISKY_ONLY_EXACT_N = max(n for n in range(1, 4096) if _risky_distance(n) < 1)
 
 
 @dataclass(frozen=True)
@@ -148,6 +169,36 @@ def _emulated_means(blocks: NDArray[np.int64], first: int, nb: int) -> NDArray[n
     return np.floor(avg).astype(np.int64)
 
 
+def _emulated_means_fast(blocks: NDArray[np.integer], first: int, nb: int) -> NDArray[np.int64]:
+    """:func:`_emulated_means`, with uniform blocks in closed form and few others one by one."""
+    k, n = blocks.shape
+    out = np.empty(k, dtype=np.int64)
+    if k == 0:
+        return out
+    lo = blocks.min(axis=1).astype(np.int64)
+    uniform = lo == blocks.max(axis=1)
+    if uniform.any():
+        # One non-empty bin holding all N pixels: avg = fl(v * fl(N * fl(1/N))).
+        p = float((_F32(n) * (_F32(1.0) / _F32(n))).astype(_F32))
+        v = np.clip(lo[uniform], first, first + nb - 1).astype(np.float64)
+        out[uniform] = np.floor((v * p).astype(_F32)).astype(np.int64)
+    rest = np.flatnonzero(~uniform)
+    if rest.size > 8:
+        out[rest] = _emulated_means(blocks[rest].astype(np.int64), first, nb)
+    else:
+        inv = _F32(1.0) / _F32(n)
+        plain = n <= _PLAIN_FMA_MAX_N
+        for j in rest.tolist():
+            counts = np.bincount(np.clip(blocks[j].astype(np.int64) - first, 0, nb - 1), minlength=nb)
+            nz = np.flatnonzero(counts)
+            bins = (counts[nz].astype(_F32) * inv).astype(_F32).tolist()
+            a = 0.0
+            for v, bi in zip((nz + first).tolist(), bins):
+                a = f32(v * bi + a) if plain else fma_f32_scalar(float(v), bi, a)
+            out[j] = math.floor(a)
+    return out
+
+
 def _cell_geometry(h: int, w: int, rows: int, cols: int) -> tuple[int, int]:
     if rows <= 0 or cols <= 0 or h // rows <= 0 or w // cols <= 0:
         raise ValueError(f"a {rows}x{cols} grid does not fit a {w}x{h} image")
@@ -162,17 +213,13 @@ def _finish_means(sums: NDArray[np.int64], plane: NDArray[np.integer], rows: int
     q = sums // n
     rem = sums - q * n
     dist = np.minimum(rem, n - rem)
-    # |float32 result - exact mean| <= u * (128 * nonzero_bins + 2 * 128): rounding of
-    # each fused multiply-add (partial sums stay within +-128) plus the rounding of the
-    # probabilities. Use twice that, with nonzero_bins <= min(N, 256).
-    bound = 2.0 * _U * (128 * min(n, 256) + 300)
-    risky = (rem == 0) | (dist <= bound * n)
+    risky = (rem == 0) | (dist <= _risky_distance(n))
     out = q.astype(np.int64)
     if risky.any():
         rr, cc = np.nonzero(risky)
         crop = plane[: rows * ch, : cols * cw].reshape(rows, ch, cols, cw)
         blocks = crop.transpose(0, 2, 1, 3)[rr, cc].reshape(len(rr), n)
-        out[rr, cc] = _emulated_means(blocks.astype(np.int64), first, nb)
+        out[rr, cc] = _emulated_means_fast(blocks, first, nb)
     return out
 
 
@@ -191,7 +238,18 @@ def grid_channel_means(plane: NDArray[np.integer], rows: int, cols: int, channel
     plane = np.asarray(plane)
     ch, cw = _cell_geometry(plane.shape[0], plane.shape[1], rows, cols)
     crop = plane[: rows * ch, : cols * cw]
-    sums = crop.reshape(rows, ch, cols, cw).sum(axis=(1, 3), dtype=np.int64)
+    if crop.dtype in (np.int8, np.uint8):
+        # Byte planes: column sums per cell row in uint16/uint32, then per-cell sums.
+        u = crop.view(np.uint8)
+        if crop.dtype == np.int8:
+            u = u ^ np.uint8(0x80)  # offset binary, value + 128
+        dt = np.uint16 if ch <= 257 else np.uint32
+        rowsum = u.reshape(rows, ch, cols * cw).sum(axis=1, dtype=dt)
+        sums = np.add.reduceat(rowsum, np.arange(0, cols * cw, cw), axis=1, dtype=np.int64)
+        if crop.dtype == np.int8:
+            sums -= 128 * ch * cw
+    else:
+        sums = crop.reshape(rows, ch, cols, cw).sum(axis=(1, 3), dtype=np.int64)
     return _finish_means(sums, plane, rows, cols, channel)
 
 
@@ -228,3 +286,124 @@ def grid_means(lab: NDArray[np.int8], rows: int, cols: int, channels: Sequence[i
     for c in channels:
         out[..., c] = _finish_means(sums[..., c], lab[..., c], rows, cols, c)
     return out
+
+
+@lru_cache(maxsize=None)
+def _ab_table(board: str) -> NDArray[np.uint16]:
+    """A + 128 and B + 128 of every RGB565 value, packed so that a uint16 gather viewed as
+    uint8 pairs gives (A + 128, B + 128) in memory order (any byte order). Read-only."""
+    lab = lab_table(board)
+    pairs = (lab[:, 1:3].view(np.uint8) ^ np.uint8(0x80)).copy()  # int8 -> offset binary
+    table = pairs.view(np.uint16).reshape(65536)
+    table.setflags(write=False)
+    return table
+
+
+def _ab_sums(ab: NDArray[np.uint8], rows: int, cols: int, ch: int, cw: int) -> NDArray[np.int64]:
+    """Per-cell sums of an (rows*ch, cols*cw, 2) uint8 image: (rows, cols, 2) int64."""
+    dt = np.uint16 if ch <= 257 else np.uint32
+    rowsum = ab.reshape(rows, ch, cols * cw * 2).sum(axis=1, dtype=dt).reshape(rows, cols * cw, 2)
+    return np.add.reduceat(rowsum, np.arange(0, cols * cw, cw), axis=1, dtype=np.int64)
+
+
+def _mean_from_counts(counts: NDArray[np.int64], first: int, n: int) -> int:
+    """The firmware's float32 mean of one histogram (fused multiply-add from the lowest bin)."""
+    nz = np.flatnonzero(counts)
+    cnts = counts[nz].tolist()
+    values = (nz + first).tolist()
+    inv = float(_F32(1.0) / _F32(n))
+    if n > _PLAIN_FMA_MAX_N:
+        bins = (counts[nz].astype(_F32) * _F32(inv)).astype(_F32).tolist()
+        a = 0.0
+        for v, bi in zip(values, bins):
+            a = fma_f32_scalar(float(v), bi, a)
+        return math.floor(a)
+    # Storing a double in a C float rounds it once (to nearest even): count * inv is exact
+    # in float64 (< 2**24 times a float32), and so is v * bin + a for N <= 2**20.
+    acc = array("f", [0.0, 0.0])
+    for v, c in zip(values, cnts):
+        acc[1] = c * inv
+        acc[0] = v * acc[1] + acc[0]
+    return math.floor(acc[0])
+
+
+def _ab_means(ab: NDArray[np.uint8], rows: int, cols: int, ch: int, cw: int) -> NDArray[np.int64]:
+    """Firmware A/B means from the (cropped) offset-binary A/B image."""
+    n = ch * cw
+    sums = _ab_sums(ab, rows, cols, ch, cw) - 128 * n
+    q = sums // n
+    rem = sums - q * n
+    if n > _RISKY_ONLY_EXACT_N:
+        risky = (rem == 0) | (np.minimum(rem, n - rem) <= _risky_distance(n))
+    else:
+        risky = rem == 0  # _risky_distance(n) < 1
+    if not risky.any():
+        return q
+    rr, cc, kk = np.nonzero(risky)
+    if rr.size <= 16:
+        for r, c, k in zip(rr.tolist(), cc.tolist(), kk.tolist()):
+            block = ab[r * ch : (r + 1) * ch, c * cw : (c + 1) * cw, k]
+            counts = np.bincount(block.reshape(-1), minlength=256)  # byte value = bin index (A/B + 128)
+            q[r, c, k] = _mean_from_counts(counts, -128, n)
+        return q
+    blocks = ab.reshape(rows, ch, cols, cw, 2)[rr, :, cc, :, kk].reshape(rr.size, n).astype(np.int64) - 128
+    q[rr, cc, kk] = _emulated_means_fast(blocks, -128, 256)
+    return q
+
+
+def ab_grid_means_rgb565(frame_rgb565: NDArray[np.uint16], rows: int, cols: int, board: str = "nicla") -> NDArray[np.int64]:
+    """Firmware ``get_statistics`` A and B means of every grid cell of an RGB565 frame.
+
+    Equal to ``grid_means(rgb565_to_lab(frame_rgb565, board), rows, cols)[..., 1:]``
+    without building the L, A, B image: one gather from a cached 65,536-entry table
+    of packed A/B, integer per-cell sums, and the float32 emulation only for the cells
+    where it can differ from the floor of the exact mean. Only the top-left
+    ``rows * (H // rows)`` x ``cols * (W // cols)`` pixels are read.
+
+    Args:
+        frame_rgb565: (H, W) uint16 RGB565 frame.
+        rows, cols: grid size; cell (r, c) covers ``[r*ch, (r+1)*ch) x [c*cw, (c+1)*cw)``
+            with ``ch = H // rows`` and ``cw = W // cols``.
+        board: ``"nicla"`` (default) or ``"lut"``.
+
+    Returns:
+        (rows, cols, 2) int64 array of (A mean, B mean).
+
+    Raises:
+        ValueError: for an unknown board, a bad shape or a grid that does not fit.
+    """
+    table = _ab_table(_check_board(board))
+    f = np.asarray(frame_rgb565)
+    if f.ndim != 2:
+        raise ValueError(f"expected an (H, W) RGB565 frame, got shape {f.shape}")
+    ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
+    crop = f[: rows * ch, : cols * cw]
+    if crop.dtype != np.uint16:
+        crop = crop.astype(np.uint16)
+    ab = np.take(table, crop).view(np.uint8).reshape(rows * ch, cols * cw, 2)
+    return _ab_means(ab, rows, cols, ch, cw)
+
+
+def ab_grid_means_bgr(frame_bgr: NDArray[np.uint8], rows: int, cols: int, board: str = "nicla") -> NDArray[np.int64]:
+    """:func:`ab_grid_means_rgb565` of an OpenCV BGR888 frame truncated to RGB565.
+
+    Equal to ``grid_means(rgb565_to_lab(bgr888_to_rgb565(frame_bgr), board), rows, cols)[..., 1:]``.
+    The truncation is OpenCV's ``COLOR_BGR2BGR565`` (``b >> 3 | (g >> 2) << 5 | (r >> 3) << 11``,
+    the same bits as :func:`balloon_cli.imlib.bgr888_to_rgb565`).
+
+    Args:
+        frame_bgr: (H, W, 3) uint8 frame in B, G, R order.
+        rows, cols, board: see :func:`ab_grid_means_rgb565`.
+
+    Returns:
+        (rows, cols, 2) int64 array of (A mean, B mean).
+    """
+    table = _ab_table(_check_board(board))
+    f = np.asarray(frame_bgr)
+    if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
+        raise ValueError(f"expected an (H, W, 3) uint8 BGR frame, got {f.dtype} {f.shape}")
+    ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
+    packed = cv2.cvtColor(f[: rows * ch, : cols * cw], cv2.COLOR_BGR2BGR565)
+    idx = packed.view(np.uint16).reshape(rows * ch, cols * cw)
+    ab = np.take(table, idx).view(np.uint8).reshape(rows * ch, cols * cw, 2)
+    return _ab_means(ab, rows, cols, ch, cw)
