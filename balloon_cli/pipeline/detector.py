@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from balloon_cli.pipeline.measure import CellMeans, blob_tuple, build_mask, mask_blobs, to_rgb565
+from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, blob_tuple, sensor_frame
 from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.confidence import new_confidence_grid, update_confidence
 from balloon_cli.pipeline.portable.frame import decide_frame
@@ -36,6 +36,7 @@ class Detector:
         self.params: dict[str, Any] = params_from_profile(profile)
         self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
         self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board)
+        self._blobs = MaskBlobs(self.params)
         self.reset()
 
     def reset(self) -> None:
@@ -62,9 +63,9 @@ class Detector:
         if index is None:
             index = self._next_index
         self._next_index = index + 1
-        rgb565, resized = to_rgb565(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]))
-        filled = update_confidence(self.confidence, self._means(rgb565), p)
-        blobs = mask_blobs(build_mask(filled, p), p)
+        sensor, resized = sensor_frame(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]))
+        filled = update_confidence(self.confidence, self._means(sensor), p)
+        blobs = self._blobs(filled)
         tuples = [blob_tuple(b) for b in blobs]
         self.state, (i, score, tx, ty, radius) = decide_frame(self.confidence, self.state,
                                                              tuples, p)

@@ -7,6 +7,7 @@ bit-exact with it through :mod:`balloon_cli.imlib`.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -16,18 +17,17 @@ from numpy.typing import NDArray
 
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, find_blobs
-from balloon_cli.imlib.lab import lab_table
 from balloon_cli.imlib.morph import fill_rect
-from balloon_cli.imlib.stats import grid_channel_means
+from balloon_cli.imlib.stats import ab_grid_means_bgr, ab_grid_means_rgb565
 
 #: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
 BlobTuple = tuple[int, int, int, int, int, int, float, float]
 
 
-def to_rgb565(frame: NDArray[Any], resolution_wh: tuple[int, int],
-              min_hw: tuple[int, int] = (1, 1)
-              ) -> tuple[NDArray[np.uint16], tuple[int, int] | None]:
-    """The sensor's view of a frame: RGB565 at the profile's resolution.
+def sensor_frame(frame: NDArray[Any], resolution_wh: tuple[int, int],
+                 min_hw: tuple[int, int] = (1, 1)
+                 ) -> tuple[NDArray[Any], tuple[int, int] | None]:
+    """A frame at the profile's resolution, still BGR or RGB565 as it came.
 
     Args:
         frame: (H, W, 3) uint8 BGR (OpenCV order) or (H, W) uint16 RGB565.
@@ -36,9 +36,9 @@ def to_rgb565(frame: NDArray[Any], resolution_wh: tuple[int, int],
             pixel per cell.
 
     Returns:
-        ((height, width) uint16 RGB565, the input's (w, h) if it was resized else None).
-        BGR frames of another size are resized with ``cv2.INTER_AREA`` before the
-        RGB565 truncation.
+        ((height, width, 3) uint8 BGR or (height, width) uint16 RGB565, the input's (w, h)
+        if it was resized else None). BGR frames of another size are resized with
+        ``cv2.INTER_AREA``.
 
     Raises:
         VideoError: for another array shape or dtype, an RGB565 frame of the wrong
@@ -62,7 +62,18 @@ def to_rgb565(frame: NDArray[Any], resolution_wh: tuple[int, int],
     if arr.shape[:2] != (h, w):
         resized = (int(arr.shape[1]), int(arr.shape[0]))
         arr = cv2.resize(arr, (w, h), interpolation=cv2.INTER_AREA)
-    return bgr_to_rgb565(arr), resized
+    return arr, resized
+
+
+def to_rgb565(frame: NDArray[Any], resolution_wh: tuple[int, int],
+              min_hw: tuple[int, int] = (1, 1)
+              ) -> tuple[NDArray[np.uint16], tuple[int, int] | None]:
+    """The sensor's view of a frame: RGB565 at the profile's resolution.
+
+    :func:`sensor_frame`, then the RGB565 truncation of a BGR frame.
+    """
+    arr, resized = sensor_frame(frame, resolution_wh, min_hw)
+    return (bgr_to_rgb565(arr) if arr.ndim == 3 else arr), resized
 
 
 # Per-channel RGB565 bit fields of an 8-bit value, in OpenCV's B, G, R channel order.
@@ -80,7 +91,7 @@ def bgr_to_rgb565(frame_bgr: NDArray[np.uint8]) -> NDArray[np.uint16]:
 
 
 class CellMeans:
-    """Firmware ``get_statistics`` A/B means of every grid cell, A/B-only and cached tables.
+    """Firmware ``get_statistics`` A/B means of every grid cell.
 
     Args:
         rows, cols: grid size.
@@ -88,22 +99,46 @@ class CellMeans:
     """
 
     def __init__(self, rows: int, cols: int, board: str = "nicla") -> None:
-        table = lab_table(board)
-        self.rows, self.cols = rows, cols
-        # A in the low byte, B in the high byte: one gather gives both (viewed as int8 pairs).
-        ab = (table[:, 1].astype(np.int16) & 0xFF) | (table[:, 2].astype(np.int16) << 8)
-        self._ab = ab.astype(np.int16)
+        self.rows, self.cols, self.board = rows, cols, board
 
-    def lab_ab(self, frame_rgb565: NDArray[np.uint16]) -> NDArray[np.int8]:
-        """(H, W, 2) int8 A and B of every pixel (the board's LAB, L skipped)."""
-        return np.take(self._ab, frame_rgb565).view(np.int8).reshape(frame_rgb565.shape + (2,))
+    def __call__(self, frame: NDArray[Any]) -> list[list[list[int]]]:
+        """(rows) lists of (cols) [a, b] means (integers), as the portable code reads them.
 
-    def __call__(self, frame_rgb565: NDArray[np.uint16]) -> list[list[list[int]]]:
-        """(rows) lists of (cols) [a, b] means (integers), as the portable code reads them."""
-        ab = self.lab_ab(frame_rgb565)
-        a = grid_channel_means(ab[..., 0], self.rows, self.cols, 1)
-        b = grid_channel_means(ab[..., 1], self.rows, self.cols, 2)
-        return np.stack([a, b], axis=-1).tolist()
+        Args:
+            frame: (H, W) uint16 RGB565, or (H, W, 3) uint8 BGR (truncated to RGB565 first,
+                as the sensor does).
+        """
+        if frame.ndim == 3:
+            means = ab_grid_means_bgr(frame, self.rows, self.cols, self.board)
+        else:
+            means = ab_grid_means_rgb565(frame, self.rows, self.cols, self.board)
+        return means.tolist()
+
+
+class MaskBlobs:
+    """Filled cells -> ``find_blobs`` of the closed and opened mask, memoised.
+
+    The mask, and so its blobs, depends only on which cells were filled (and the fixed
+    parameters), so results are kept for the last `size` distinct cell patterns: a still
+    or slowly moving scene repeats them often. Results are immutable Blob tuples.
+    """
+
+    def __init__(self, params: dict[str, Any], size: int = 512) -> None:
+        self.params = params
+        self.size = size
+        self._memo: OrderedDict[tuple, list[Blob]] = OrderedDict()
+
+    def __call__(self, filled: Sequence[tuple[int, int]]) -> list[Blob]:
+        key = tuple(map(tuple, filled))
+        blobs = self._memo.get(key)
+        if blobs is None:
+            blobs = mask_blobs(build_mask(filled, self.params), self.params)
+            self._memo[key] = blobs
+            if len(self._memo) > self.size:
+                self._memo.popitem(last=False)
+        else:
+            self._memo.move_to_end(key)
+        return list(blobs)
 
 
 def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any]) -> NDArray[np.uint8]:

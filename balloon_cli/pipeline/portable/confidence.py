@@ -44,13 +44,21 @@ def update_confidence(conf, means, params):
     threshold = params["threshold"]
     decay = params["decay"]
     twice = params["legacy"]
+    # colour_confidence inlined (same expression, same rounding): this loop runs for
+    # every cell of every frame, on the camera too.
+    ma, mb = params["mean"]
+    (p00, p01), (p10, p11) = params["precision"]
+    cols = params["grid_cols"]
     filled = []
     for r in range(params["grid_rows"]):
         row = conf[r]
         mrow = means[r]
-        for c in range(params["grid_cols"]):
+        for c in range(cols):
             ab = mrow[c]
-            k = colour_confidence(ab[0], ab[1], params)
+            da = ab[0] - ma
+            db = ab[1] - mb
+            m = da * (p00 * da + p01 * db) + db * (p10 * da + p11 * db)
+            k = 1 / (1 + 0.5 * m + 0.125 * m * m)
             if k > threshold:
                 row[c] = min(row[c] + k, 1.0)
                 if twice:
