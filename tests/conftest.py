@@ -20,6 +20,13 @@ os.environ["COLUMNS"] = "120"
 os.environ.pop("FORCE_COLOR", None)
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    # Here, not in tests/firmware/conftest.py: pytest only honours options from conftests it
+    # loads at start-up, and `pytest tests` does not load that one early enough.
+    parser.addoption("--update-golden", action="store_true", default=False,
+                     help="rewrite golden files (tests/*/golden/) from the current output")
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     """../shared/data, or skip: a user's clone has none."""

@@ -14,7 +14,9 @@ from balloon_cli.cli.app import app
 from balloon_cli.cli import device as _device  # noqa: E402,F401
 from balloon_cli.cli import eval as _eval  # noqa: E402,F401
 from balloon_cli.cli import fit as _fit  # noqa: E402,F401
+from balloon_cli.cli import flash as _flash  # noqa: E402,F401
 from balloon_cli.cli import profile as _profile  # noqa: E402,F401
+from balloon_cli.cli import record as _record  # noqa: E402,F401
 from balloon_cli.cli import synth as _synth  # noqa: E402,F401
 
 __all__ = ["app", "main"]

@@ -246,6 +246,7 @@ class Emulator:
             self._interrupt_pending = False
             self._interrupt_armed = 0
             self._booted.clear()
+        self.fs.reload()  # the USB drive's host-side writes become visible to the camera
         registry.unregister(self)  # re-registered by notify_booted() once it has rebooted
 
     def port_info(self):

@@ -79,14 +79,21 @@ class Camera:
         import cv2
 
         width, height = self.framesize
-        src_h, src_w = rgb.shape[:2]
-        crop_w = max(1, round(src_w * self.window[0]))
-        crop_h = max(1, round(src_h * self.window[1]))
-        x0, y0 = (src_w - crop_w) // 2, (src_h - crop_h) // 2
-        view = rgb[y0:y0 + crop_h, x0:x0 + crop_w]
-        if view.shape[1] != width or view.shape[0] != height:
-            shrinking = view.shape[1] > width
-            view = cv2.resize(view, (width, height), interpolation=cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR)
+        if getattr(self.frames, "spans_sensor", True):
+            # a scene spanning the sensor array: read out the window, then scale it
+            src_h, src_w = rgb.shape[:2]
+            crop_w = max(1, round(src_w * self.window[0]))
+            crop_h = max(1, round(src_h * self.window[1]))
+            x0, y0 = (src_w - crop_w) // 2, (src_h - crop_h) // 2
+            view = rgb[y0:y0 + crop_h, x0:x0 + crop_w]
+            if view.shape[1] != width or view.shape[0] != height:
+                shrinking = view.shape[1] > width
+                view = cv2.resize(view, (width, height), interpolation=cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR)
+        elif rgb.shape[1] != width or rgb.shape[0] != height:
+            # a recording of the camera's view: resized exactly as `balloon eval` resizes it
+            view = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
+        else:
+            view = rgb
         if self.hmirror:
             view = view[:, ::-1]
         if self.vflip:

@@ -10,21 +10,40 @@ DEFAULT_FPS = 30.0
 
 
 class VideoFrames:
-    """Frames of a video file or image sequence (``cv2.VideoCapture``), looped forever.
+    """Frames of a video file or of images, looped forever, decoded as ``balloon eval`` does.
+
+    A video goes through ``cv2.VideoCapture``; an image sequence pattern
+    (``frames/image_%04d.jpg``), a directory or a glob of images is listed by
+    :func:`balloon_cli.video.open_source` (natural order, gaps allowed) and each file read with
+    ``cv2.imread``, so the emulated camera sees exactly the pixels `balloon eval` sees.
+
+    Such a recording is the camera's view at the script's frame size and field of view, so
+    the camera resizes it (``cv2.INTER_AREA``) instead of cropping a readout window from it
+    (``spans_sensor`` is False).
 
     Args:
-        path: a video file, or a pattern such as ``frames/image_%04d.jpg``.
-        fps: frames per second in virtual time (default: the file's, else 30).
+        path: a video file, an image-sequence pattern, a directory or a glob of images.
+        fps: frames per second in virtual time (default: the video's, else 30).
 
     Raises:
         ValueError: the file cannot be opened or has no frames.
     """
+
+    spans_sensor = False
 
     def __init__(self, path: str, fps: float | None = None) -> None:
         import cv2
 
         self._cv2 = cv2
         self.path = path
+        self._files = _image_files(path)
+        if self._files is not None:
+            self.fps = float(fps or DEFAULT_FPS)
+            self._length = len(self._files)
+            self._next = 0
+            self._last_index = 0
+            self._last = self._read_file(0)
+            return
         self._cap = cv2.VideoCapture(path)
         if not self._cap.isOpened():
             raise ValueError(f"cannot open video {path!r}")
@@ -51,11 +70,20 @@ class VideoFrames:
         self._cap = self._cv2.VideoCapture(self.path)
         self._next = 0
 
+    def _read_file(self, index: int) -> np.ndarray:
+        bgr = self._cv2.imread(self._files[index], self._cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise ValueError(f"cannot decode image {self._files[index]}")
+        return self._cv2.cvtColor(bgr, self._cv2.COLOR_BGR2RGB)
+
     def frame(self, index: int) -> np.ndarray:
         """Frame ``index`` (modulo the video's length), RGB uint8 (H, W, 3)."""
         if self._length is not None:
             index %= self._length
         if index == self._last_index and self._last is not None:
+            return self._last
+        if self._files is not None:
+            self._last, self._last_index = self._read_file(index), index
             return self._last
         if index < self._next - 1 or (self._length is None and index < self._last_index):
             self._rewind()
@@ -70,7 +98,20 @@ class VideoFrames:
         return self._last
 
     def close(self) -> None:
-        self._cap.release()
+        if self._files is None:
+            self._cap.release()
+
+
+def _image_files(path: str) -> list[str] | None:
+    """The image files `path` names as `balloon eval` lists them, or None for a video."""
+    from balloon_cli.errors import VideoError
+    from balloon_cli.video import open_source
+
+    try:
+        source = open_source(path)
+    except VideoError as exc:
+        raise ValueError(str(exc)) from None
+    return list(source.files) if source.kind == "images" else None
 
 
 class SyntheticFrames:
@@ -80,6 +121,7 @@ class SyntheticFrames:
     """
 
     width, height = 640, 480
+    spans_sensor = True  # the scene fills the sensor array: the readout window crops it
 
     def __init__(self, fps: float | None = None) -> None:
         self.fps = float(fps or DEFAULT_FPS)

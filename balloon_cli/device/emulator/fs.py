@@ -207,6 +207,16 @@ class FlashFS:
             self._sync(path)
 
     # -- host mirror ---------------------------------------------------------------------------
+    def reload(self) -> None:
+        """Re-read the host directory: after a reset the camera sees what the host wrote to its
+        USB drive (mass storage) meanwhile. No-op without a mirror."""
+        if self._mirror is None:
+            return
+        with self._lock:
+            self._files.clear()
+            self._dirs = {"/", ROOT}
+            self._load_mirror(self._mirror)
+
     def _host(self, path: str) -> str:
         assert self._mirror is not None
         return os.path.join(self._mirror, *path[len(ROOT):].strip("/").split("/"))

@@ -24,12 +24,47 @@ def _imlib():
 
 
 class Statistics:
-    """``img.get_statistics()`` result: every field is a method, as on the board."""
+    """``img.get_statistics()`` result: every field is a method, as on the board.
 
-    def __init__(self, stats) -> None:
-        self._stats = stats
+    The means come from imlib's exact fast path (``grid_means``, equal to ``statistics()``'s
+    means): ``means`` when the image already computed them for a grid the ROI is a cell of,
+    else the ROI as a one-cell grid. The other fields are computed in full on first use.
+    """
+
+    def __init__(self, lab, roi, means=None) -> None:
+        self._lab, self._roi, self._means, self._full = lab, roi, means, None
+        if means is None:
+            from balloon_cli.imlib.stats import _clip_roi
+
+            _clip_roi(lab.shape, roi)  # ValueError now, as the board raises at once
+
+    def _mean(self, channel: int) -> int:
+        if self._means is None:
+            from balloon_cli.imlib.stats import _clip_roi
+
+            x, y, w, h = _clip_roi(self._lab.shape, self._roi)
+            block = self._lab[y:y + h, x:x + w]
+            self._means = [int(v) for v in _imlib().grid_means(block, 1, 1)[0, 0]]
+        return self._means[channel]
+
+    def l_mean(self):
+        return self._mean(0)
+
+    def a_mean(self):
+        return self._mean(1)
+
+    def b_mean(self):
+        return self._mean(2)
+
+    @property
+    def _stats(self):
+        if self._full is None:
+            self._full = _imlib().statistics(self._lab, self._roi)
+        return self._full
 
     def __getattr__(self, name: str):
+        if name.startswith("_"):
+            raise AttributeError(name)
         value = getattr(self._stats, name)
         return lambda: value
 
@@ -161,12 +196,14 @@ class Image:
         else:
             self._a = rng.integers(0, 65536, shape, dtype=np.uint16)
         self._lab = None
+        self._grids = {}
 
     @classmethod
     def _wrap(cls, array: np.ndarray) -> "Image":
         img = cls.__new__(cls)
         img._a = array
         img._lab = None
+        img._grids = {}
         return img
 
     # -- geometry --------------------------------------------------------------------------
@@ -190,6 +227,7 @@ class Image:
 
     def _changed(self) -> "Image":
         self._lab = None
+        self._grids = {}
         return self
 
     # -- pixels ----------------------------------------------------------------------------
@@ -234,7 +272,30 @@ class Image:
         return self._lab
 
     def get_statistics(self, roi=None, thresholds=None, invert=False, **kwargs):
-        return Statistics(_imlib().statistics(self._lab_array(), roi))
+        return Statistics(self._lab_array(), roi, self._cell_means(roi))
+
+    def _cell_means(self, roi):
+        """[L, A, B] means of `roi` if it is a cell of a grid of equal cells from (0, 0), else None.
+
+        The detector asks for every cell of its grid in turn: the whole grid is computed at the
+        first cell (one integral image) and the rest are look-ups, until the image changes.
+        """
+        try:
+            x, y, w, h = roi
+        except (TypeError, ValueError):
+            return None
+        if not (type(x) is int and type(y) is int and type(w) is int and type(h) is int):
+            return None
+        if w <= 0 or h <= 0 or x < 0 or y < 0 or x % w or y % h:
+            return None
+        height, width = self._a.shape
+        if x + w > width or y + h > height:
+            return None
+        table = self._grids.get((w, h))
+        if table is None:
+            means = _imlib().grid_means(self._lab_array(), height // h, width // w)
+            table = self._grids[(w, h)] = means.tolist()
+        return table[y // h][x // w]
 
     get_stats = get_statistics
 
@@ -348,8 +409,12 @@ class Image:
     def draw_string(self, x, y, text, color=None, scale=1, *args, **kwargs):
         import cv2
 
-        return self._draw("putText", str(text), (int(x), int(y) + int(8 * scale)), cv2.FONT_HERSHEY_PLAIN,
-                          0.7 * float(scale), int(self._color(color)), 1)
+        # cv2.putText draws on 8-bit images only: draw a stencil, then paint RGB565 or GRAY pixels
+        stencil = np.zeros(self._a.shape, np.uint8)
+        cv2.putText(stencil, str(text), (int(x), int(y) + int(8 * scale)), cv2.FONT_HERSHEY_PLAIN,
+                    0.7 * float(scale), 255, 1)
+        self._a[stencil > 0] = self._color(color)
+        return self._changed()
 
     # -- conversion and output --------------------------------------------------------------------
     def _rgb888(self) -> np.ndarray:

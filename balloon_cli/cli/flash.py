@@ -1,0 +1,239 @@
+"""Commands that run the detector on the camera: `balloon flash`, `balloon monitor`,
+`balloon sim`."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TransferSpeedColumn
+
+from balloon_cli import profile as profiles
+from balloon_cli.cli import _console
+from balloon_cli.cli.app import app
+from balloon_cli.errors import EXIT_USAGE
+
+PORT_HELP = ("Serial port or pyserial URL (e.g. /dev/ttyACM0, COM5, emu://nicla?video=clip.mp4). "
+             "Default: $BALLOON_PORT, then auto-detect.")
+_STEPS = {"render": "rendering main.py", "compare": "comparing with the camera's main.py",
+          "upload": "uploading main.py", "swap": "moving main.py into place",
+          "reset": "resetting the camera", "wait": "waiting for the detector's first frames",
+          "copy": "copying main.py to the drive"}
+
+
+def _usage(message: str) -> typer.Exit:
+    _console.error(message)
+    return typer.Exit(EXIT_USAGE)
+
+
+def _xy(v) -> str:
+    return "–" if v is None else (str(v) if isinstance(v, int) else f"{v:.1f}")
+
+
+@app.command()
+def flash(
+    profile: str = typer.Option(None, "--profile", help="Profile to render main.py from: NAME "
+                                                        "(./profiles/NAME.toml) or a path."),
+    port: str = typer.Option(None, "--port", "-p", help=PORT_HELP),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Render and validate main.py only; "
+                                                          "do not touch the camera."),
+    output: Path = typer.Option(None, "-o", "--output", help="Write the rendered main.py to "
+                                                             "FILE (implies --dry-run)."),
+    drive: Path = typer.Option(None, "--drive", help="Copy main.py to the camera's mounted USB "
+                                                     "drive (the one holding .openmv_disk) "
+                                                     "instead of using the REPL."),
+    no_reset: bool = typer.Option(False, "--no-reset", help="Do not reset the camera afterwards "
+                                                            "(main.py starts at the next reset)."),
+    restore: bool = typer.Option(False, "--restore", help="Swap /flash/main.py.bak back into "
+                                                          "place (undo the last flash)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+) -> None:
+    """Render main.py from a profile, deploy it to the camera, and check that it runs."""
+    from balloon_cli import deploy
+
+    steps = Progress(TextColumn("{task.description}"), BarColumn(), DownloadColumn(),
+                     TransferSpeedColumn(), console=_console.err, transient=True,
+                     disable=as_json)
+    with steps:
+        task = steps.add_task("connecting", total=None)
+
+        def on_step(what: str) -> None:
+            steps.update(task, description=_STEPS.get(what, what), completed=0, total=None)
+
+        def on_progress(done: int, total: int) -> None:
+            steps.update(task, completed=done, total=total)
+
+        if restore:
+            if profile or dry_run or output or drive:
+                raise _usage("--restore takes only --port, --no-reset and --json")
+            result = deploy.restore(port, reset=not no_reset, on_step=on_step)
+        else:
+            if not profile:
+                raise _usage("--profile is required (or pass --restore)")
+            result = deploy.flash(profiles.load_named(profile), port=port, dry_run=dry_run,
+                                  output=output, drive=drive, reset=not no_reset,
+                                  progress=on_progress, on_step=on_step)
+    if as_json:
+        _console.out.print_json(json.dumps(result.to_dict()))
+        return
+    _render_flash(result, restore)
+
+
+def _render_flash(result, restored: bool) -> None:
+    say = _console.out.print
+    size = f"{result.size} bytes, sha256 {result.sha256[:12]}"
+    if result.method == "file":
+        where = f"written to {result.target}" if result.target else "valid MicroPython"
+        say(escape(f"main.py: {where} ({size}; rendered and checked in "
+                   f"{result.render_seconds:.2f} s)"))
+        return
+    if restored:
+        say(escape(f"restored {result.target} from {result.backup} ({size})"))
+    elif result.uploaded:
+        kept = f"; previous kept as {result.backup}" if result.backup else ""
+        say(escape(f"main.py → {result.target} ({size}{kept})"))
+    else:
+        say(escape(f"main.py on the camera is already up to date ({size})"))
+    if result.frames:
+        f = result.frames[-1]
+        lock = f"tracking at ({_xy(f.x)}, {_xy(f.y)})" if f.tracking else "not tracking"
+        say(escape(f"detector running: {len(result.frames)} frames received, {lock}"))
+    elif result.reset:
+        say("camera reset")
+    if result.note:
+        _console.warn(result.note)
+    say(f"done in {result.seconds:.1f} s", markup=False)
+
+
+@app.command()
+def monitor(
+    port: str = typer.Option(None, "--port", "-p", help=PORT_HELP),
+    duration: float = typer.Option(None, "--duration", min=0.0, help="Stop after S seconds "
+                                                                     "(default: until Ctrl-C)."),
+    frames: int = typer.Option(None, "--frames", min=1, help="Stop after N frames."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object per line: "
+                                                       "frames, text and a final summary."),
+) -> None:
+    """Show the running detector's per-frame lines live (lock, position, radius, rate).
+
+    Only reads the port: main.py keeps running. Reconnects when the camera resets.
+    """
+    from rich.live import Live
+
+    from balloon_cli.device import open_transport
+    from balloon_cli.monitor import MonitorInterrupted
+    from balloon_cli.monitor import monitor as run_monitor
+
+    def emit(obj: dict) -> None:
+        sys.stdout.write(json.dumps(obj) + "\n")
+        sys.stdout.flush()
+
+    live = Live("waiting for the camera's frames…", console=_console.err, transient=False,
+                auto_refresh=False, redirect_stdout=False, redirect_stderr=False)
+
+    def status(stats) -> str:
+        f = stats.last
+        rate = "–" if stats.fps is None else f"{stats.fps:.1f}"
+        if f is None:
+            where = "no frame yet"
+        elif f.tracking:
+            where = f"LOCKED  x {_xy(f.x)}  y {_xy(f.y)}  r {_xy(f.radius)}"
+        else:
+            where = "searching"
+        blob = "" if f is None or f.box is None else f"  blob {f.box[2]}x{f.box[3]}"
+        return (f"frame {f.n if f else '–'}  {rate} fps  {where}{blob}  "
+                f"| {stats.frames} frames, {stats.garbled} garbled, "
+                f"{stats.reconnects} reconnects")
+
+    def on_frame(frame, stats) -> None:
+        if as_json:
+            emit({"type": "frame", **frame.to_dict()})
+        else:
+            live.update(escape(status(stats)), refresh=True)
+
+    def on_text(text: str, stats) -> None:
+        if as_json:
+            emit({"type": "text", "text": text})
+        else:
+            live.console.print(escape(text), highlight=False)
+
+    interrupted = None
+    with open_transport(port, enter_raw=False) as transport:
+        if not as_json:
+            live.start()
+        try:
+            result = run_monitor(transport, duration_s=duration, max_frames=frames,
+                                 on_frame=on_frame, on_text=on_text)
+        except MonitorInterrupted as exc:
+            result, interrupted = exc.result, exc
+        finally:
+            if not as_json:
+                live.stop()
+    summary = {"type": "summary", "stopped": result.stopped, **result.stats.to_dict()}
+    if as_json:
+        emit(summary)
+    else:
+        s = result.stats
+        rate = "" if s.fps is None else f", {s.fps:.1f} fps"
+        _console.out.print(f"{s.frames} frames{rate}; {s.garbled} garbled lines skipped; "
+                           f"{s.reconnects} reconnects; stopped: {result.stopped}",
+                           markup=False)
+        if not s.frames and result.error is None:
+            _console.warn("no per-frame line arrived: is the detector on the camera? "
+                          "(balloon flash --profile P)")
+    if result.error is not None:
+        raise result.error
+    if interrupted is not None:
+        raise interrupted
+
+
+@app.command()
+def sim(
+    args: list[str] = typer.Argument(..., metavar="[SCRIPT] VIDEO",
+                                     help="An OpenMV script and the video (file, image pattern "
+                                          "or directory) it sees; with --profile, only VIDEO."),
+    frames: int = typer.Option(None, "--frames", min=0, help="Stop after N snapshots (the "
+                                                             "script's camera set-up included)."),
+    profile: str = typer.Option(None, "--profile", help="Run the main.py rendered from this "
+                                                        "profile instead of a SCRIPT."),
+    fps: float = typer.Option(None, "--fps", min=0.1, help="The video's frame rate in camera "
+                                                           "time (default: the file's, else 30)."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary after the "
+                                                       "script's output (on stderr)."),
+) -> None:
+    """Run a camera script on video frames in the emulator (no camera, no serial link) and
+    print what it prints."""
+    from balloon_cli.sim import sim as run_sim
+
+    if len(args) > 2:
+        raise _usage("too many arguments: expected [SCRIPT] VIDEO")
+    if len(args) == 2:
+        script, video = args
+    elif profile:
+        script, video = None, args[0]
+    else:
+        raise _usage("missing SCRIPT: pass SCRIPT VIDEO, or --profile P VIDEO")
+
+    def on_output(text: str) -> None:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+
+    result = run_sim(script, video, frames=frames, profile=profile, fps=fps, on_output=on_output)
+    summary = {"stopped": result.stopped, "snapshots": result.snapshots,
+               "camera_ms": result.camera_ms, "seconds": result.seconds, "fps": result.fps,
+               "first_source_frame": result.source_frames[0] if result.source_frames else None,
+               "video_frames": result.video_frames}
+    if as_json:
+        _console.err.print_json(json.dumps(summary))
+    else:
+        _console.err.print(f"sim: {result.snapshots} snapshots in {result.seconds:.2f} s "
+                           f"({result.fps:.1f}/s), {result.camera_ms / 1000:.1f} s of camera "
+                           f"time; stopped: {result.stopped}", markup=False)
+    if result.stopped == "exception":
+        sys.stdout.write(result.traceback)
+        sys.stdout.flush()
+        _console.error("the script raised " + result.traceback.strip().splitlines()[-1])
+        raise typer.Exit(1)
