@@ -158,8 +158,12 @@ class Transport(FilesystemOps):
         return bool(data)
 
     def _read_until(self, ending: bytes, what: str, timeout: float | None = None,
-                    on_data: _OutputFilter | None = None) -> bytes:
-        """Bytes up to and including ``ending``; ``timeout`` is the allowed silence."""
+                    on_data: _OutputFilter | None = None, keep: bool = True) -> bytes:
+        """Bytes up to and including ``ending``; ``timeout`` is the allowed silence.
+
+        With ``on_data`` and ``keep=False``, bytes already handed to ``on_data`` are not kept
+        (a long stream does not pile up in memory) and only the unfed tail is returned.
+        """
         timeout = self.timeout if timeout is None else timeout
         deadline = time.monotonic() + timeout
         start = fed = 0
@@ -177,6 +181,9 @@ class Transport(FilesystemOps):
                 if safe > fed:
                     on_data.feed(bytes(self._rx[fed:safe]))
                     fed = safe
+                if not keep and fed:
+                    del self._rx[:fed]
+                    fed = 0
             start = max(0, len(self._rx) - len(ending) + 1)
             if self._fill(deadline, what, timeout):
                 deadline = time.monotonic() + timeout
@@ -244,15 +251,21 @@ class Transport(FilesystemOps):
 
     # -- the two primitives ------------------------------------------------------------------
     def exec_raw(self, code: str | bytes, timeout: float | None = None,
-                 on_output: OutputCallback | None = None) -> tuple[bytes, bytes]:
-        """Run code; return the raw (stdout, traceback) byte strings as the device sent them."""
+                 on_output: OutputCallback | None = None,
+                 keep_output: bool = True) -> tuple[bytes, bytes]:
+        """Run code; return the raw (stdout, traceback) byte strings as the device sent them.
+
+        ``keep_output=False`` (with ``on_output``) streams stdout without keeping it: the
+        returned stdout is then only what was not yet passed to ``on_output``.
+        """
         if not self.in_raw_repl:
             self.enter_raw_repl()
         data = code.encode("utf-8") if isinstance(code, str) else bytes(code)
         try:
             self._send_code(data)
             stream = _OutputFilter(on_output) if on_output else None
-            out = self._read_until(b"\x04", "the end of the script's output", timeout, stream)[:-1]
+            out = self._read_until(b"\x04", "the end of the script's output", timeout, stream,
+                                   keep_output or stream is None)[:-1]
             if stream is not None:
                 stream.flush()
             err = self._read_until(b"\x04", "the end of the traceback", timeout)[:-1]
@@ -263,13 +276,15 @@ class Transport(FilesystemOps):
         return out, err
 
     def exec(self, code: str | bytes, timeout: float | None = None,
-             on_output: OutputCallback | None = None) -> bytes:
+             on_output: OutputCallback | None = None, keep_output: bool = True) -> bytes:
         """Run code on the camera and return what it printed (ANSI stripped, ``\\n`` line ends).
 
         Args:
             code: MicroPython source, any number of lines.
             timeout: seconds of silence allowed (default: the transport's).
             on_output: called with output chunks as they arrive (long-running scripts).
+            keep_output: False to not keep what went to ``on_output`` (long streams); the
+                return value is then only the unstreamed tail.
 
         Raises:
             RemoteError: the code raised; carries the device's traceback and last line.
@@ -279,7 +294,7 @@ class Transport(FilesystemOps):
             >>> t.exec("print('hi')")  # doctest: +SKIP
             b'hi\\n'
         """
-        out, err = self.exec_raw(code, timeout, on_output)
+        out, err = self.exec_raw(code, timeout, on_output, keep_output)
         if err.strip():
             raise RemoteError(clean_output(err).decode("utf-8", "replace"), clean_output(out))
         return clean_output(out)
