@@ -53,14 +53,19 @@ def main(argv: list[str]) -> int:
     _balloon("fit", str(samples), "-o", str(profile), "--name", "green", "--robust",
              "--plot", str(plot))
 
-    _step("4. the profile the camera and `balloon eval` will use")
-    _balloon("profile", "show", str(profile))
+    _step("4. render main.py from the profile, flash it to the camera, check that it runs")
+    camera = f"emu://nicla?video={scene}&flash={out / 'flash'}"  # /flash kept between commands
+    _balloon("flash", "--profile", str(profile), "--port", camera)
 
-    _step("5. run the same detector offline on the test scene")
-    _balloon("eval", str(scene), "--profile", str(profile), "--csv", str(out / "eval.csv"))
+    _step("5. watch the camera's per-frame lines (the detector running on the camera)")
+    _balloon("monitor", "--port", camera, "--frames", "40")
+
+    _step("6. run the same detector offline on the same scene and score it against the truth")
+    _balloon("eval", str(scene), "--profile", str(profile), "--truth", str(out / "scene.csv"),
+             "--compare", "legacy", "--csv", str(out / "eval.csv"), "--plot", str(out / "plots"))
 
     print(f"\ndemo finished in {time.perf_counter() - started:.1f} s; files in {out}/ "
-          f"(open {plot} to see the fit)")
+          f"(the fit: {plot}; the scores: {out / 'plots'}/)")
     return 0
 
 

@@ -148,21 +148,25 @@ def monitor(
                 f"| {stats.frames} frames, {stats.garbled} garbled, "
                 f"{stats.reconnects} reconnects")
 
+    live_ok = not as_json and _console.err.is_terminal  # one redrawn line on a terminal
+
     def on_frame(frame, stats) -> None:
         if as_json:
             emit({"type": "frame", **frame.to_dict()})
-        else:
+        elif live_ok:
             live.update(escape(status(stats)), refresh=True)
+        elif stats.frames % 10 == 0:  # a log, not a redrawn line, when stderr is a pipe
+            _console.err.print(status(stats), markup=False, highlight=False)
 
     def on_text(text: str, stats) -> None:
         if as_json:
             emit({"type": "text", "text": text})
         else:
-            live.console.print(escape(text), highlight=False)
+            _console.err.print(text, markup=False, highlight=False)
 
     interrupted = None
     with open_transport(port, enter_raw=False) as transport:
-        if not as_json:
+        if live_ok:
             live.start()
         try:
             result = run_monitor(transport, duration_s=duration, max_frames=frames,
@@ -170,7 +174,7 @@ def monitor(
         except MonitorInterrupted as exc:
             result, interrupted = exc.result, exc
         finally:
-            if not as_json:
+            if live_ok:
                 live.stop()
     summary = {"type": "summary", "stopped": result.stopped, **result.stats.to_dict()}
     if as_json:
