@@ -37,7 +37,14 @@ SCHEMA_VERSION = 1
 #: Frame sizes the detector supports: name -> (width, height).
 FRAMESIZES: dict[str, tuple[int, int]] = {"HQVGA": (240, 160), "QVGA": (320, 240)}
 BOARDS = ("nicla-vision",)
-COLOUR_MODELS = ("gaussian",)
+COLOUR_MODELS = ("gaussian", "mixture")
+#: Most Gaussian components of a ``mixture`` model / of a ``[colour.background]`` model: the
+#: camera evaluates every component for every cell (see balloon_cli.colour_models.op_counts).
+MAX_COMPONENTS = 3
+MAX_BACKGROUND_COMPONENTS = 2
+#: Colour plus background components: at most 3 keeps the camera's per-cell cost within twice
+#: the gaussian's even when every cell passes.
+MAX_TOTAL_COMPONENTS = 3
 #: The seed's elongation limit: above OpenMV's [0, 1] range, so it never rejects a blob.
 LEGACY_ELONGATION_MAX = 2.0
 
@@ -132,6 +139,85 @@ class Source:
             _fail("colour.sources.sha256", self.sha256, "must be 64 lowercase hex digits")
 
 
+def _check_covariance(key: str, value: Any, epsilon: float | None) -> Matrix2:
+    """A symmetric PSD 2x2 matrix; with `epsilon`, also PD once epsilon*I is added."""
+    cov = _matrix2(key, value)
+    if cov[0][1] != cov[1][0]:
+        _fail(key, [list(r) for r in cov], "must be symmetric")
+    if cov[0][0] < 0 or cov[1][1] < 0 or cov[0][0] * cov[1][1] - cov[0][1] ** 2 < 0:
+        _fail(key, [list(r) for r in cov], "must be positive semi-definite (a sample covariance)")
+    if epsilon is None:
+        return cov
+    m00, m11 = cov[0][0] + epsilon, cov[1][1] + epsilon
+    if not (m00 > 0 and m00 * m11 - cov[0][1] ** 2 > 0):
+        _fail(key, [list(r) for r in cov],
+              f"covariance + epsilon*I must be positive definite (epsilon = {epsilon})")
+    return cov
+
+
+@dataclass(frozen=True)
+class Component:
+    """One Gaussian of a ``mixture`` or ``background`` model (``[[colour.components]]``).
+
+    Attributes:
+        weight: its mixing weight in (0, 1] (informational: the detector uses the closest
+            component, so the weights do not enter the camera's decision).
+        mean: (a, b) mean.
+        covariance: 2x2 covariance, before the colour's epsilon is added.
+    """
+
+    weight: float
+    mean: tuple[float, float]
+    covariance: Matrix2
+
+    def __post_init__(self) -> None:
+        _check_number("colour.components.weight", self.weight, lo=0, hi=1, lo_open=True)
+        object.__setattr__(self, "weight", float(self.weight))
+        try:
+            mean = tuple(float(x) for x in self.mean)
+        except (TypeError, ValueError):
+            mean = ()
+        if len(mean) != 2 or not all(math.isfinite(x) for x in mean):
+            _fail("colour.components.mean", self.mean, "must be two finite numbers [a, b]")
+        object.__setattr__(self, "mean", mean)
+        object.__setattr__(self, "covariance",
+                           _check_covariance("colour.components.covariance", self.covariance,
+                                             None))
+
+
+@dataclass(frozen=True)
+class Background:
+    """``[colour.background]``: what must not match ("neighbour cancelling").
+
+    A cell that passes the colour model is suppressed (treated as failing) when its squared
+    Mahalanobis distance to the closest background component is below ``weight`` times its
+    distance to the closest colour component: weight 0 never suppresses, 1 suppresses
+    whatever the background explains better, larger values suppress more.
+
+    Attributes:
+        weight: the suppression strength, >= 0.
+        components: 1..MAX_BACKGROUND_COMPONENTS Gaussians fitted to background samples
+            (``[[colour.background.components]]``); the colour's epsilon is added to them too.
+        n_samples: how many background samples they were fitted from.
+        sources: the background sample files.
+    """
+
+    weight: float
+    components: tuple[Component, ...]
+    n_samples: int = 0
+    sources: tuple[Source, ...] = ()
+
+    def __post_init__(self) -> None:
+        _check_number("colour.background.weight", self.weight, lo=0)
+        object.__setattr__(self, "weight", float(self.weight))
+        object.__setattr__(self, "components", tuple(self.components))
+        if not 1 <= len(self.components) <= MAX_BACKGROUND_COMPONENTS:
+            _fail("colour.background.components", len(self.components),
+                  f"must hold 1 to {MAX_BACKGROUND_COMPONENTS} components")
+        _check_number("colour.background.n_samples", self.n_samples, lo=0, integer=True)
+        object.__setattr__(self, "sources", tuple(self.sources))
+
+
 @dataclass(frozen=True)
 class Colour:
     """``[colour]``: the 2-D Gaussian model of the balloon's colour in the A/B plane.
@@ -142,7 +228,10 @@ class Colour:
         epsilon: looseness added to the diagonal: the model uses covariance + epsilon*I.
         n_samples: how many (a, b) pairs the model was fitted from.
         sources: the sample files, with their sha256.
-        model: the kind of colour model (only ``gaussian`` so far).
+        model: ``gaussian`` (the seed's single Gaussian, default) or ``mixture`` (the closest
+            of ``components``; mean and covariance then describe all samples together).
+        components: the mixture's 1..MAX_COMPONENTS Gaussians (``mixture`` only).
+        background: an optional background model that suppresses cells it explains better.
     """
 
     mean: tuple[float, float]
@@ -151,6 +240,8 @@ class Colour:
     n_samples: int = 0
     sources: tuple[Source, ...] = ()
     model: str = "gaussian"
+    components: tuple[Component, ...] = ()
+    background: Background | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -177,6 +268,26 @@ class Colour:
         object.__setattr__(self, "sources", tuple(self.sources))
         if self.model not in COLOUR_MODELS:
             _fail("colour.model", self.model, f"must be one of {', '.join(COLOUR_MODELS)}")
+        object.__setattr__(self, "components", tuple(self.components))
+        if self.model == "gaussian" and self.components:
+            _fail("colour.components", len(self.components),
+                  'only a model = "mixture" has components (the gaussian is mean/covariance)')
+        if self.model == "mixture" and not 1 <= len(self.components) <= MAX_COMPONENTS:
+            _fail("colour.components", len(self.components),
+                  f'model = "mixture" needs 1 to {MAX_COMPONENTS} [[colour.components]]')
+        n_bg = len(self.background.components) if self.background is not None else 0
+        if max(1, len(self.components)) + n_bg > MAX_TOTAL_COMPONENTS:
+            _fail("colour.background.components", n_bg,
+                  f"colour and background components together must be at most "
+                  f"{MAX_TOTAL_COMPONENTS} (the camera's per-cell cost); this model has "
+                  f"{max(1, len(self.components))} colour components")
+        for comp in self.components + (self.background.components if self.background else ()):
+            _check_covariance("colour.components.covariance", comp.covariance, self.epsilon)
+
+    @property
+    def is_plain_gaussian(self) -> bool:
+        """True for the seed's model: one Gaussian and no background (the default path)."""
+        return self.model == "gaussian" and self.background is None
 
     @property
     def model_covariance(self) -> Matrix2:
@@ -410,6 +521,27 @@ def _build(cls: type, section: str, table: Any) -> Any:
         kwargs["sources"] = tuple(_build(Source, "colour.sources", s) for s in sources)
         kwargs["mean"] = tuple(kwargs["mean"]) if isinstance(kwargs["mean"], list) else \
             kwargs["mean"]
+        kwargs["components"] = _build_components("colour.components",
+                                                 kwargs.get("components", []))
+        if "background" in kwargs:
+            kwargs["background"] = _build(Background, "colour.background", kwargs["background"])
+    if cls is Background:
+        if "components" not in kwargs:
+            raise ProfileError("missing key colour.background.components",
+                               hint="refit with balloon fit ... --background FILE")
+        kwargs["components"] = _build_components("colour.background.components",
+                                                 kwargs["components"])
+        sources = kwargs.get("sources", [])
+        if not isinstance(sources, list) or not all(isinstance(s, dict) for s in sources):
+            _fail("colour.background.sources", sources,
+                  "must be an array of {file, sha256} tables")
+        kwargs["sources"] = tuple(_build(Source, "colour.background.sources", s)
+                                  for s in sources)
+    if cls is Component:
+        for k in ("weight", "mean", "covariance"):
+            if k not in kwargs:
+                raise ProfileError(f"missing key {section}.{k}",
+                                   hint="each component needs weight, mean and covariance")
     if cls is Camera and "gains" in kwargs:
         kwargs["gains"] = _build(Gains, "camera.gains", kwargs["gains"])
     if cls is ProfileInfo and "name" not in kwargs:
@@ -418,6 +550,17 @@ def _build(cls: type, section: str, table: Any) -> Any:
         return cls(**kwargs)
     except TypeError as exc:  # a required field is missing
         raise ProfileError(f"section [{section}] is incomplete: {exc}") from None
+
+
+def _build_components(section: str, value: Any) -> tuple[Component, ...]:
+    if not isinstance(value, list) or not all(isinstance(c, dict) for c in value):
+        _fail(section, value, "must be an array of {weight, mean, covariance} tables")
+    return tuple(_build(Component, section, c) for c in value)
+
+
+def _component_dict(c: Component) -> dict[str, Any]:
+    return {"weight": c.weight, "mean": list(c.mean),
+            "covariance": [list(r) for r in c.covariance]}
 
 
 def from_dict(data: dict[str, Any]) -> Profile:
@@ -458,6 +601,16 @@ def to_dict(p: Profile) -> dict[str, Any]:
         }
         if c.sources:
             out["colour"]["sources"] = [dataclasses.asdict(s) for s in c.sources]
+        if c.components:
+            out["colour"]["components"] = [_component_dict(k) for k in c.components]
+        if c.background is not None:
+            bg = c.background
+            out["colour"]["background"] = {
+                "weight": bg.weight, "n_samples": bg.n_samples,
+                "components": [_component_dict(k) for k in bg.components]}
+            if bg.sources:
+                out["colour"]["background"]["sources"] = [dataclasses.asdict(s)
+                                                          for s in bg.sources]
     cam = {k: v for k, v in dataclasses.asdict(p.camera).items() if k != "gains"}
     if p.camera.gains is not None:
         cam["gains"] = dataclasses.asdict(p.camera.gains)
@@ -477,6 +630,13 @@ _COMMENTS = {
 }
 
 
+def _aot(rows: list[dict[str, Any]]) -> Any:
+    aot = tomlkit.aot()
+    for row in rows:
+        aot.append(tomlkit.item(row))
+    return aot
+
+
 def dumps(p: Profile) -> str:
     """Render a profile as TOML text."""
     doc = tomlkit.document()
@@ -485,11 +645,13 @@ def dumps(p: Profile) -> str:
         t = tomlkit.table()
         t.add(tomlkit.comment(_COMMENTS[section]))
         for key, value in table.items():
-            if key == "sources":
-                aot = tomlkit.aot()
-                for src in value:
-                    aot.append(tomlkit.item(src))
-                t.add(key, aot)
+            if key in ("sources", "components"):
+                t.add(key, _aot(value))
+            elif key == "background":
+                b = tomlkit.table()
+                for bk, bv in value.items():
+                    b.add(bk, _aot(bv) if bk in ("sources", "components") else bv)
+                t.add(key, b)
             elif key == "gains":
                 g = tomlkit.table()
                 for gk, gv in value.items():

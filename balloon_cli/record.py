@@ -48,6 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from balloon_cli import firmware
+from balloon_cli.device.session import stream_script
 from balloon_cli.errors import BalloonError, DeviceError, OutputError, VideoError
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
@@ -426,25 +427,6 @@ class RecordingInterrupted(KeyboardInterrupt):
         self.run = run
 
 
-class _LineSplitter:
-    """Joins output chunks into byte lines (no quadratic re-scan of a long, growing line)."""
-
-    def __init__(self, on_line: Callable[[bytes], None]) -> None:
-        self._on_line = on_line
-        self._buffer = bytearray()
-
-    def feed(self, chunk: bytes) -> None:
-        start = len(self._buffer)
-        self._buffer += chunk
-        cut = self._buffer.rfind(b"\n", start)
-        if cut == -1:
-            return
-        lines = bytes(self._buffer[:cut]).split(b"\n")
-        del self._buffer[:cut + 1]
-        for line in lines:
-            self._on_line(line)
-
-
 def check_options(*, frames: int = 0, duration_s: float = 0, quality: int = DEFAULT_QUALITY,
                   raw: bool = False) -> None:
     """Raise :class:`RecordError` for options that cannot work (before touching the camera)."""
@@ -538,18 +520,7 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
             progress(RecordProgress(recorder.frames, _dropped(state, recorder.frames),
                                     state["bytes"], now - state["t_first"]))
 
-    splitter = _LineSplitter(on_line)
-    stopped, error = "done", None
-    try:
-        transport.exec(script, on_output=splitter.feed, keep_output=False)
-    except KeyboardInterrupt:
-        stopped = "interrupted"
-        try:
-            transport.interrupt(timeout=2.0)
-        except (DeviceError, OSError):
-            pass  # the camera may be gone as well; the file still gets what arrived
-    except DeviceError as exc:
-        stopped, error = "disconnected", exc
+    stopped, error = stream_script(transport, script, on_line, keep_output=False)
     path = times = None
     if recorder.frames:
         path = recorder.commit()

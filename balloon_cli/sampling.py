@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from balloon_cli import firmware
+from balloon_cli.device.session import stream_script
 from balloon_cli.errors import DeviceError, SampleError
 from balloon_cli.profile import Profile
 from balloon_cli.samples import CSV_COLUMNS
@@ -149,20 +150,6 @@ class SampleRun:
     error: DeviceError | None = None
 
 
-class _LineSplitter:
-    """Joins output chunks into lines and hands each complete line on."""
-
-    def __init__(self, on_line: Callable[[str], None]) -> None:
-        self._on_line = on_line
-        self._buffer = ""
-
-    def feed(self, chunk: bytes) -> None:
-        self._buffer += chunk.decode("utf-8", "replace")
-        *lines, self._buffer = self._buffer.split("\n")
-        for line in lines:
-            self._on_line(line)
-
-
 def render_script(profile: Profile, side: str, *, frames: int = 0, duration_s: float = 0) -> str:
     """The camera script for one sampling session (validated MicroPython)."""
     if side not in SIDES:
@@ -198,8 +185,8 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     col = SIDES[side]
     counts = {"frames": 0, "garbled": 0}
 
-    def on_line(line: str) -> None:
-        text = line.strip()
+    def on_line(line: bytes) -> None:
+        text = line.decode("utf-8", "replace").strip()
         if not text or text.startswith(("BALLOON-SAMPLE", "BALLOON-DONE", "WARNING")):
             return
         frame = parse_frame_line(text)
@@ -211,18 +198,7 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
         if progress is not None:
             progress(counts["frames"], counts["garbled"])
 
-    splitter = _LineSplitter(on_line)
-    stopped, error = "done", None
-    try:
-        transport.exec(script, on_output=splitter.feed)
-    except KeyboardInterrupt:
-        stopped = "interrupted"
-        try:
-            transport.interrupt(timeout=2.0)
-        except (DeviceError, OSError):
-            pass  # the camera may be gone as well; the file still gets what arrived
-    except DeviceError as exc:
-        stopped, error = "disconnected", exc
+    stopped, error = stream_script(transport, script, on_line)
     path = None
     if recorder.rows:
         path = recorder.commit()

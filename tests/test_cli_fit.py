@@ -132,7 +132,9 @@ def test_missing_file_and_usage_errors(cli):
     r = cli("fit", "nope.csv")
     assert (r.exit_code, r.stderr.strip()) == (1, "balloon: error: sample file nope.csv not found")
     r = cli("fit")
-    assert r.exit_code == 2 and "Missing argument" in r.stderr
+    assert r.exit_code == 2
+    assert "Invalid value for 'FILES...': give sample files, or --frames DIR --boxes FILE" in \
+        r.stderr
     r = cli("fit", "x.csv", "--epsilon", "lots")
     assert r.exit_code == 2 and "Invalid value for '--epsilon'" in r.stderr
 

@@ -16,8 +16,9 @@ from balloon_cli.cli.app import app
 
 @app.command()
 def fit(
-    files: list[Path] = typer.Argument(..., help="Sample files: CSV (a,b,...) or the seed's "
-                                                 "'(a, b), (a, b),' text."),
+    files: list[Path] = typer.Argument(None, help="Sample files: CSV (a,b,...) or the seed's "
+                                                  "'(a, b), (a, b),' text (optional with "
+                                                  "--frames)."),
     output: str = typer.Option(None, "-o", "--output", "--profile",
                                help="Profile to write: NAME (./profiles/NAME.toml) or a path. "
                                     "Default: the first file's name."),
@@ -27,14 +28,38 @@ def fit(
     robust: bool = typer.Option(False, "--robust", help="Drop outliers (iterative chi-square "
                                                         "trimming) and report them."),
     plot: Path = typer.Option(None, "--plot", help="Write a PNG of the samples and the model."),
+    model: str = typer.Option("gaussian", "--model",
+                              help="Colour model: gaussian (the seed's) or mixture (EM)."),
+    components: int = typer.Option(None, "--components", "-k", min=1, max=3,
+                                   help="Mixture components K [default: chosen by BIC]."),
+    background: list[Path] = typer.Option(None, "--background",
+                                          help="Samples of what must not match (walls, "
+                                               "curtains, floor arrows); repeatable."),
+    background_weight: float = typer.Option(1.0, "--background-weight", min=0.0,
+                                            help="How strongly the background suppresses: "
+                                                 "0 never, 1 where it explains a cell better."),
+    frames: str = typer.Option(None, "--frames", help="Fit from recorded frames (a folder, "
+                                                      "pattern or video) with --boxes."),
+    boxes: Path = typer.Option(None, "--boxes", help="Boxes CSV (file,label,x,y,w,h) for "
+                                                     "--frames: cells inside --label boxes "
+                                                     "are positives, the rest background."),
+    label: str = typer.Option("green", "--label", help="The target label in --boxes."),
+    holdout_every: int = typer.Option(0, "--holdout-every", min=0,
+                                      help="Leave every n-th labelled frame out (for "
+                                           "held-out scoring) [default: use all]."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
-    """Fit mean and covariance of A/B samples (a 2-D Gaussian) into a profile TOML.
+    """Fit a colour model of A/B samples (a 2-D Gaussian, or a mixture) into a profile TOML.
 
     Only the profile's [colour] section is replaced; every other section is kept.
     """
-    report = fit_files(files, output=output, name=name, epsilon=epsilon, robust=robust,
-                       plot=plot)
+    if not files and frames is None:
+        raise typer.BadParameter("give sample files, or --frames DIR --boxes FILE",
+                                 param_hint="'FILES...'")
+    report = fit_files(files or [], output=output, name=name, epsilon=epsilon, robust=robust,
+                       plot=plot, model=model, components=components,
+                       background=background or [], background_weight=background_weight,
+                       frames=frames, boxes=boxes, label=label, holdout_every=holdout_every)
     data = report.to_dict()
     if as_json:
         _console.out.print_json(json.dumps(data))
@@ -60,6 +85,19 @@ def fit(
                                   f"at {data['angle_deg']:.1f}°")
     table.add_row("pass threshold", f"{data['pass_share'] * 100:.1f}% of samples have "
                                     f"confidence > T = {data['threshold']:.4f}")
+    if data["model"] != "gaussian":
+        bic = data["bic"] or {}
+        table.add_row("model", f"{data['model']}, K = {len(data['components'])}" + (
+            "  (BIC " + ", ".join(f"K={k}: {v:.0f}" for k, v in bic.items()) + ")"
+            if len(bic) > 1 else ""))
+        for k in data["components"]:
+            table.add_row("  component", f"w {k['weight']:.2f}  mean ({k['mean'][0]:.2f}, "
+                                         f"{k['mean'][1]:.2f})")
+    if data["background"]:
+        bg = data["background"]
+        table.add_row("background", f"{bg['components']} component(s) from {bg['n_samples']} "
+                                    f"samples, weight {bg['weight']:g}; "
+                                    f"{(bg['pass_share'] or 0) * 100:.1f}% of them still pass")
     if data["plot"]:
         table.add_row("plot", data["plot"])
     _console.out.print(table)

@@ -20,6 +20,10 @@ PARAM_KEYS = (
     "near_radius", "near_boost", "lock_boost",
     "dt", "q", "r", "vel_alpha", "vel_decay", "pos_smooth_alpha", "max_cov_trace",
 )
+#: Keys appended after :data:`PARAM_KEYS` when the colour model is not the plain gaussian
+#: (``mixture``, or any model with a ``[colour.background]``); the plain gaussian's dict is
+#: exactly :data:`PARAM_KEYS`, so its main.py and decisions are unchanged.
+MODEL_PARAM_KEYS = ("components", "background", "bg_weight", "threshold_m2")
 
 
 def params_from_profile(profile: Profile) -> dict[str, Any]:
@@ -87,4 +91,9 @@ def params_from_profile(profile: Profile) -> dict[str, Any]:
         "max_cov_trace": float(trk.max_cov_trace),
     }
     assert tuple(out) == PARAM_KEYS
+    if not colour.is_plain_gaussian:
+        from balloon_cli.colour_models import model_params
+
+        out.update(model_params(colour, out["threshold"]))
+        assert tuple(out) == PARAM_KEYS + MODEL_PARAM_KEYS
     return out

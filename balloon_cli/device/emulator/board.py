@@ -8,8 +8,10 @@ thin wrappers around it.
 
 from __future__ import annotations
 
+import atexit
 import itertools
 import threading
+import weakref
 from contextlib import contextmanager
 from typing import Iterator
 
@@ -98,6 +100,7 @@ class Emulator:
         self._thread: threading.Thread | None = None
         self._stop = False
         self._reset_requested = False
+        _LIVE.add(self)
         self._interrupt_armed = 0
         self._interrupt_pending = False
         self._ide_mode = False
@@ -342,3 +345,15 @@ class Link:
             if self.alive:
                 self._board._drop_link()
             self._dead = True
+
+
+#: Every board of this process. A firmware thread left running at interpreter exit would be
+#: killed inside OpenCV's C++ code, which aborts the process ("FATAL: exception not
+#: rethrown"); so every board is powered off, and its thread joined, before that.
+_LIVE: "weakref.WeakSet[Emulator]" = weakref.WeakSet()
+
+
+@atexit.register
+def _power_off_all() -> None:
+    for board in list(_LIVE):
+        board.power_off(timeout=2.0)

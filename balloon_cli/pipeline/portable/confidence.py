@@ -41,6 +41,8 @@ def update_confidence(conf, means, params):
     Returns:
         The list of (row, col) cells to fill, in raster order.
     """
+    if "components" in params:
+        return update_confidence_models(conf, means, params)
     threshold = params["threshold"]
     decay = params["decay"]
     twice = params["legacy"]
@@ -60,6 +62,63 @@ def update_confidence(conf, means, params):
             m = da * (p00 * da + p01 * db) + db * (p10 * da + p11 * db)
             k = 1 / (1 + 0.5 * m + 0.125 * m * m)
             if k > threshold:
+                row[c] = min(row[c] + k, 1.0)
+                if twice:
+                    row[c] = min(row[c] + k, 1.0)
+                filled.append((r, c))
+            else:
+                row[c] *= decay
+    return filled
+
+
+def update_confidence_models(conf, means, params):
+    """:func:`update_confidence` for a ``mixture`` and/or a background model.
+
+    Each component is ``[ma, mb, u00, u01, u11]``: its mean and the upper Cholesky factor U
+    of its precision (P = U^T U), so the squared Mahalanobis distance is
+    ``(u00*da + u01*db)**2 + (u11*db)**2``. A cell's distance m is the smallest over
+    ``params["components"]``; it passes when ``m < params["threshold_m2"]`` (the same as
+    confidence(m) > threshold) unless a component of ``params["background"]`` is closer
+    than ``params["bg_weight"] * m`` (the loop stops at the first such one). Only a cell that
+    passes evaluates the background and its confidence 1 / (1 + m/2 + m*m/8).
+    """
+    limit_m = params["threshold_m2"]
+    decay = params["decay"]
+    twice = params["legacy"]
+    comps = params["components"]
+    bg = params["background"]
+    bg_weight = params["bg_weight"]
+    cols = params["grid_cols"]
+    filled = []
+    for r in range(params["grid_rows"]):
+        row = conf[r]
+        mrow = means[r]
+        for c in range(cols):
+            ab = mrow[c]
+            a = ab[0]
+            b = ab[1]
+            m = 1e30
+            for q in comps:
+                da = a - q[0]
+                db = b - q[1]
+                u = q[2] * da + q[3] * db
+                v = q[4] * db
+                d = u * u + v * v
+                if d < m:
+                    m = d
+            ok = m < limit_m
+            if ok and bg:
+                bound = bg_weight * m
+                for q in bg:
+                    da = a - q[0]
+                    db = b - q[1]
+                    u = q[2] * da + q[3] * db
+                    v = q[4] * db
+                    if u * u + v * v < bound:
+                        ok = False
+                        break
+            if ok:
+                k = 1 / (1 + 0.5 * m + 0.125 * m * m)
                 row[c] = min(row[c] + k, 1.0)
                 if twice:
                     row[c] = min(row[c] + k, 1.0)

@@ -1,0 +1,101 @@
+"""`balloon tune`: search detector and colour-model parameters on labelled frames."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from balloon_cli import profile as profiles
+from balloon_cli.cli import _console
+from balloon_cli.cli.app import app
+from balloon_cli.tune import OBJECTIVES, PARAMETERS, tune as run_tune
+
+
+@app.command()
+def tune(
+    sources: list[str] = typer.Argument(..., help="Frame folders (with a boxes CSV as truth) "
+                                                  "or videos (with a MOT/CSV/CVAT truth)."),
+    truth: list[Path] = typer.Option(..., "--truth", help="Truth file per source (or one for "
+                                                          "all); repeatable."),
+    profile: str = typer.Option(..., "--profile", help="The base profile: NAME or path."),
+    space: list[str] = typer.Option(None, "--space", help="NAME=LO:HI to search; repeatable. "
+                                    "Names: " + ", ".join(PARAMETERS) + " [default: all but "
+                                    "elongation_max]."),
+    objective: str = typer.Option("hits-2fl", "--objective",
+                                  help="hits-2fl (hits - 2 x false locks) or auc (success "
+                                       "AUC)."),
+    trials: int = typer.Option(64, "--trials", min=0, help="Random trials besides the base."),
+    seed: int = typer.Option(0, "--seed", help="Search and EM seed."),
+    holdout_every: int = typer.Option(3, "--holdout-every", min=0,
+                                      help="Hold out every n-th labelled frame (0: none)."),
+    label: str = typer.Option("green", "--label", help="Target label in boxes files."),
+    repeats: int = typer.Option(3, "--repeats", min=1,
+                                help="Still frames: steps per frame before scoring."),
+    workers: int = typer.Option(None, "--workers", min=1,
+                                help="Local process pool size [default: CPU count]."),
+    dask: str = typer.Option(None, "--dask", help="Run the trials on this Dask scheduler "
+                                                  "(tcp://HOST:PORT) instead."),
+    output: str = typer.Option(None, "-o", "--output",
+                               help="Write the best profile here (NAME or path) "
+                                    "[default: BASE-tuned]."),
+    table_path: Path = typer.Option(None, "--table", help="Write every trial as CSV."),
+    plot: Path = typer.Option(None, "--plot", help="Write a PNG: tuning vs held-out score."),
+    top: int = typer.Option(10, "--top", min=1, help="Trials shown in the table."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+) -> None:
+    """Search sensitivity, decay, epsilon, mixture K, background weight, near boost and shape
+    limits to maximise an objective on the tuning frames; report held-out scores beside it."""
+    if objective not in OBJECTIVES:
+        raise typer.BadParameter(f"must be one of {', '.join(OBJECTIVES)}",
+                                 param_hint="--objective")
+    base = profiles.load_named(profile)
+    out = output or f"{base.name}-tuned"
+    kwargs = dict(space=space or [], objective=objective, trials=trials, seed=seed,
+                  holdout_every=holdout_every, label=label, repeats=repeats, workers=workers,
+                  dask_address=dask, output=out, table=table_path, plot=plot,
+                  name=f"{base.name}-tuned" if output is None else None)
+    if not as_json and _console.err.is_terminal:
+        with Progress(TextColumn("tune"), BarColumn(), MofNCompleteColumn(),
+                      TimeRemainingColumn(), console=_console.err, transient=True) as bar:
+            task = bar.add_task("tune", total=None)
+
+            def progress(done: int, total: int) -> None:
+                bar.update(task, completed=done, total=total)
+
+            report = run_tune(sources, truth, base, progress=progress, **kwargs)
+    else:
+        report = run_tune(sources, truth, base, **kwargs)
+    if as_json:
+        _console.out.print_json(json.dumps(report.to_dict()))
+        return
+    t = Table(title=escape(f"balloon tune: {len(report.trials)} trials ({report.executor}), "
+                           f"objective {objective}"), title_justify="left")
+    t.add_column("trial", justify="right")
+    for col in ("tune hits", "tune FL", "tune obj", "held hits", "held FL", "held obj"):
+        t.add_column(col, justify="right")
+    ranked = sorted((x for x in report.trials if not x.error), key=lambda x: -x.value)[:top]
+    rows = [report.base] + [x for x in ranked if x.index != 0]
+    for x in rows:
+        style = "bold green" if x.index == report.best.index else None
+        t.add_row(str(x.index) + (" (base)" if x.index == 0 else ""),
+                  f"{x.train.hits}/{x.train.frames}", str(x.train.false_locks), f"{x.value:g}",
+                  f"{x.held.hits}/{x.held.frames}", str(x.held.false_locks),
+                  f"{x.held_value:g}", style=style)
+    _console.out.print(t)
+    # The winning parameters in a table of their own: one per row, never squeezed.
+    best = Table(title=f"trial {report.best.index}: parameters", show_header=False,
+                 title_justify="left")
+    best.add_column(style="bold")
+    best.add_column(justify="right")
+    for key, value in report.best.params.items():
+        best.add_row(key, f"{value:.4g}")
+    if report.best.params:
+        _console.out.print(best)
+    _console.out.print(f"best: trial {report.best.index} → {escape(str(report.profile_path))}"
+                       + (f"; table {report.table_path}" if report.table_path else "")
+                       + (f"; plot {report.plot_path}" if report.plot_path else ""))
