@@ -56,6 +56,43 @@ def parse_frame_line(line: str) -> SampleFrame | None:
     return SampleFrame(frame=numbers[0], t_ms=numbers[1], ab=pairs)
 
 
+class _LegacyText:
+    """The seed's sampler output beside the CSV: three ``(a, b), `` tuples per line, three
+    lines per frame; written to ``FILE.part`` and renamed on commit, like the CSV."""
+
+    def __init__(self, path: Path, *, append: bool, overwrite: bool) -> None:
+        self.path = path
+        self.part = path.with_name(path.name + ".part")
+        if self.part.exists():
+            raise SampleError(f"{self.part} is left over from an interrupted run",
+                              hint="keep it under another name, or delete it")
+        if path.exists() and not (append or overwrite):
+            raise SampleError(f"{path} exists",
+                              hint="pass --append to add to it or --force to replace it")
+        try:
+            if append and path.exists():
+                shutil.copyfile(path, self.part)
+            self._handle = self.part.open("a" if append else "w", encoding="utf-8",
+                                          newline="\n")
+        except OSError as exc:
+            raise SampleError(f"cannot write {self.part}: {exc.strerror or exc}") from None
+
+    def write_frame(self, frame: SampleFrame) -> None:
+        for i in range(0, CELLS, 3):
+            self._handle.write("".join(f"({a}, {b}), " for a, b in frame.ab[i:i + 3]).rstrip()
+                               + "\n")
+        self._handle.flush()
+
+    def commit(self) -> None:
+        os.fsync(self._handle.fileno())
+        self._handle.close()
+        os.replace(self.part, self.path)
+
+    def discard(self) -> None:
+        self._handle.close()
+        self.part.unlink(missing_ok=True)
+
+
 class CsvRecorder:
     """Appends sample rows to ``FILE.part`` and renames it to ``FILE`` on :meth:`commit`.
 
@@ -70,10 +107,11 @@ class CsvRecorder:
     """
 
     def __init__(self, path: str | os.PathLike[str], *, append: bool = False,
-                 overwrite: bool = False) -> None:
+                 overwrite: bool = False, legacy_text: bool = False) -> None:
         self.path = Path(path)
         self.part = self.path.with_name(self.path.name + ".part")
         self.rows = 0
+        self._legacy: _LegacyText | None = None
         if self.part.exists():
             raise SampleError(f"{self.part} is left over from an interrupted run",
                               hint=f"keep it with: mv {self.part} {self.path.with_suffix('')}"
@@ -98,6 +136,13 @@ class CsvRecorder:
                 self._handle.flush()
         except OSError as exc:
             raise SampleError(f"cannot write {self.part}: {exc.strerror or exc}") from None
+        if legacy_text:
+            try:
+                self._legacy = _LegacyText(self.path.with_suffix(".txt"), append=append,
+                                           overwrite=overwrite)
+            except SampleError:
+                self.discard()
+                raise
 
     @property
     def closed(self) -> bool:
@@ -114,6 +159,8 @@ class CsvRecorder:
         self._handle.write("".join(lines))
         self._handle.flush()
         self.rows += len(lines)
+        if self._legacy is not None:
+            self._legacy.write_frame(frame)
 
     def commit(self) -> Path:
         """fsync and rename FILE.part to FILE; returns FILE."""
@@ -121,12 +168,21 @@ class CsvRecorder:
         os.fsync(self._handle.fileno())
         self._handle.close()
         os.replace(self.part, self.path)
+        if self._legacy is not None:
+            self._legacy.commit()
         return self.path
 
     def discard(self) -> None:
         """Close and delete FILE.part (nothing was recorded)."""
         self._handle.close()
         self.part.unlink(missing_ok=True)
+        if self._legacy is not None:
+            self._legacy.discard()
+
+    @property
+    def legacy_path(self) -> Path | None:
+        """The seed's-format text file written beside the CSV, if asked for."""
+        return None if self._legacy is None else self._legacy.path
 
 
 @dataclass(frozen=True)
@@ -150,6 +206,18 @@ class SampleRun:
     error: DeviceError | None = None
 
 
+@dataclass(frozen=True)
+class SampleProgress:
+    """Where a sampling session is: frames and pairs so far, garbled lines, the running mean
+    (a, b) of the pairs (None before the first frame) and the camera time in seconds."""
+
+    frames: int
+    pairs: int
+    garbled: int
+    mean_ab: tuple[float, float] | None
+    camera_s: float
+
+
 def render_script(profile: Profile, side: str, *, frames: int = 0, duration_s: float = 0) -> str:
     """The camera script for one sampling session (validated MicroPython)."""
     if side not in SIDES:
@@ -167,7 +235,7 @@ def render_script(profile: Profile, side: str, *, frames: int = 0, duration_s: f
 
 def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, *,
                  frames: int = 0, duration_s: float = 0,
-                 progress: Callable[[int, int], None] | None = None) -> SampleRun:
+                 progress: Callable[[SampleProgress], None] | None = None) -> SampleRun:
     """Run the sampler on the camera and record every frame that arrives intact.
 
     Stops when the camera has sent `frames` frames or `duration_s` seconds of them (0: until
@@ -176,14 +244,14 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
 
     Args:
         transport: an open :class:`balloon_cli.device.Transport`.
-        progress: called with (frames so far, garbled lines so far).
+        progress: called with a :class:`SampleProgress` after every line.
 
     Raises:
         KeyboardInterrupt: after the CSV is committed, so the CLI can exit 130.
     """
     script = render_script(profile, side, frames=frames, duration_s=duration_s)
     col = SIDES[side]
-    counts = {"frames": 0, "garbled": 0}
+    counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0}
 
     def on_line(line: bytes) -> None:
         text = line.decode("utf-8", "replace").strip()
@@ -195,8 +263,14 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
         else:
             recorder.write_frame(frame, side, ROW, col)
             counts["frames"] += 1
+            counts["sum_a"] += sum(a for a, _ in frame.ab)
+            counts["sum_b"] += sum(b for _, b in frame.ab)
+            counts["ms"] = frame.t_ms
         if progress is not None:
-            progress(counts["frames"], counts["garbled"])
+            pairs = counts["frames"] * CELLS
+            mean = (counts["sum_a"] / pairs, counts["sum_b"] / pairs) if pairs else None
+            progress(SampleProgress(counts["frames"], pairs, counts["garbled"], mean,
+                                    counts["ms"] / 1000))
 
     stopped, error = stream_script(transport, script, on_line)
     path = None

@@ -69,3 +69,24 @@ def cli(monkeypatch: pytest.MonkeyPatch):
         return CliResult(result.exit_code, result.stdout, result.stderr, exc)
 
     return run
+
+
+@pytest.fixture
+def stills(tmp_path: Path) -> tuple[Path, Path]:
+    """Six labelled still frames (a green disc and a white patch on grey) and their boxes CSV."""
+    import cv2
+    import numpy as np
+
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    rows = ["file,label,x,y,w,h"]
+    for i, (x, y) in enumerate([(80, 90), (200, 150), (150, 110), (240, 80), (100, 170),
+                                (180, 60)]):
+        f = np.full((240, 320, 3), (110, 110, 110), np.uint8)
+        cv2.rectangle(f, (10 + 20 * i, 10), (90 + 20 * i, 60), (235, 240, 238), -1)
+        cv2.circle(f, (x, y), 34, (60, 170, 40), -1)
+        cv2.imwrite(str(frames / f"image_{i + 1:04d}.png"), f)
+        rows.append(f"image_{i + 1:04d}.png,green,{x - 34},{y - 34},68,68")
+    boxes = tmp_path / "boxes.csv"
+    boxes.write_text("\n".join(rows) + "\n")
+    return frames, boxes

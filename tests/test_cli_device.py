@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -154,3 +152,17 @@ def test_emulate_serves_a_pty_until_ctrl_c(tmp_path: Path):
         out, err = proc.communicate(timeout=10)
     assert proc.returncode == 0
     assert "emulator stopped" in err
+
+
+def test_sample_legacy_text_matches_the_csv(cli):
+    r = cli("sample", "--side", "center", "--port", "emu://nicla", "--count", "7",
+            "--legacy-text", "-o", "green.csv", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["legacy_text"] == "green.txt"
+    legacy, csv_samples = read_samples("green.txt"), read_samples("green.csv")
+    assert legacy.format == "legacy" and legacy.n == csv_samples.n == 63
+    assert (legacy.ab == csv_samples.ab).all()
+    assert Path("green.txt").read_text().splitlines()[0].endswith("),")
+    r = cli("sample", "--side", "center", "--port", "emu://nicla", "--count", "1",
+            "--legacy-text", "-o", "green.csv")
+    assert r.exit_code == 1 and not Path("green.txt.part").exists()

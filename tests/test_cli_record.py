@@ -8,7 +8,6 @@ from pathlib import Path
 import cv2
 import pytest
 
-import balloon_cli.cli.record  # noqa: F401  (registers the command on the app)
 
 
 @pytest.fixture(autouse=True)

@@ -6,9 +6,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import math
-from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -274,25 +272,6 @@ def test_cli_fit_mixture_with_background(cli, tmp_path, monkeypatch):
     assert r.exit_code != 0 and "--components = 3 is invalid" in r.stderr
 
 
-def _still(path: Path, disc_xy, white_rect):
-    f = np.full((240, 320, 3), (110, 110, 110), np.uint8)
-    cv2.rectangle(f, *white_rect, (235, 240, 238), -1)
-    cv2.circle(f, disc_xy, 34, (60, 170, 40), -1)
-    cv2.imwrite(str(path), f)
-
-
-@pytest.fixture
-def stills(tmp_path):
-    d = tmp_path / "frames"
-    d.mkdir()
-    rows = ["file,label,x,y,w,h"]
-    for i, (x, y) in enumerate([(80, 90), (200, 150), (150, 110), (240, 80), (100, 170),
-                                (180, 60)]):
-        _still(d / f"image_{i + 1:04d}.png", (x, y), ((10 + 20 * i, 10), (90 + 20 * i, 60)))
-        rows.append(f"image_{i + 1:04d}.png,green,{x - 34},{y - 34},68,68")
-    boxes = tmp_path / "boxes.csv"
-    boxes.write_text("\n".join(rows) + "\n")
-    return d, boxes
 
 
 def test_cli_fit_from_frames_and_boxes(cli, stills, tmp_path, monkeypatch):

@@ -10,7 +10,6 @@ import cv2
 import numpy as np
 import pytest
 
-import balloon_cli.cli.eval  # noqa: F401  (registers the command on the app)
 from balloon_cli import profile as profiles
 
 from .pipeline.synth import disc_profile, write_clip

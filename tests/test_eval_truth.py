@@ -6,7 +6,6 @@ import json
 
 import pytest
 
-import balloon_cli.cli.eval  # noqa: F401  (registers the command on the app)
 from balloon_cli import profile as profiles
 from balloon_cli.evaluate import PLOT_FILES, evaluate
 

@@ -70,3 +70,49 @@ def test_best_beats_the_original_on_held_out_frames(data, shared_data):
 
     assert op_counts(params_from_profile(best_profile)).worst_ratio <= 2.0
     assert "update_confidence_models" in render_main(best_profile)
+
+
+def test_colour_models_on_held_out_frames(data, shared_data, tmp_path):
+    """The comparison table of benchmarks/bench_real_models.py, held-out columns pinned:
+    (hits, false locks, misses) of the 12 held-out frames and the worst-case per-cell
+    operations over the gaussian's, for each colour model."""
+    from balloon_cli.calibration import fit_files
+    from balloon_cli.colour_models import op_counts
+    from balloon_cli.pipeline import params_from_profile
+
+    (st,) = data.stills
+    profiles_dir = Path(__file__).resolve().parents[1] / "profiles"
+    green = shared_data / "samples" / "green_center.txt"
+    frames = {"frames": shared_data / "nicla_frames", "boxes": BOXES, "holdout_every": 3}
+
+    def fit(tag, paths=(), **kw):
+        return fit_files(list(paths), output=str(tmp_path / f"{tag}.toml"), name="green",
+                         **kw)
+
+    mix_bic = fit("mix", [green], model="mixture")
+    mix_bg = fit("mbg", model="mixture", **frames)
+    assert mix_bic.mixture.k == 3 and mix_bg.mixture.k == 2  # K chosen by BIC
+    models = {
+        "original": P.Profile.new("green", legacy=True).with_colour(_seed_colour(shared_data)),
+        "default": P.load(profiles_dir / "green.toml"),
+        "mixture K=3 (BIC)": mix_bic.profile,
+        "mixture K=2": fit("mix2", [green], model="mixture", components=2).profile,
+        "gaussian + bg": fit("gbg", model="gaussian", **frames).profile,
+        "mixture K=2 (BIC) + bg": mix_bg.profile,
+        "tuned": P.load(profiles_dir / "green-tuned.toml"),
+    }
+    got = {}
+    for name, prof in models.items():
+        s = framefit.score_stills(st.held, prof)
+        ratio = op_counts(params_from_profile(prof)).worst_ratio
+        got[name] = (s.hits, s.false_locks, s.misses, round(ratio, 2))
+    # measured (held-out hits, false locks, misses of 12; ops x the gaussian's worst case)
+    assert got == {
+        "original": (9, 0, 3, 1.0),
+        "default": (9, 0, 3, 1.0),
+        "mixture K=3 (BIC)": (4, 7, 1, 1.95),
+        "mixture K=2": (9, 0, 3, 1.45),
+        "gaussian + bg": (9, 2, 1, 1.5),
+        "mixture K=2 (BIC) + bg": (9, 2, 1, 2.0),
+        "tuned": (12, 0, 0, 1.5),
+    }, got

@@ -3,36 +3,13 @@
 from __future__ import annotations
 
 import csv
-from pathlib import Path
 
-import cv2
-import numpy as np
 import pytest
 
-import balloon_cli.cli.tune  # noqa: F401  (registers `balloon tune` until cli/__init__ imports it)
 from balloon_cli import framefit, tune
 from balloon_cli import profile as P
 
 
-def _still(path: Path, disc_xy, white_rect):
-    f = np.full((240, 320, 3), (110, 110, 110), np.uint8)
-    cv2.rectangle(f, *white_rect, (235, 240, 238), -1)
-    cv2.circle(f, disc_xy, 34, (60, 170, 40), -1)
-    cv2.imwrite(str(path), f)
-
-
-@pytest.fixture
-def stills(tmp_path):
-    d = tmp_path / "frames"
-    d.mkdir()
-    rows = ["file,label,x,y,w,h"]
-    for i, (x, y) in enumerate([(80, 90), (200, 150), (150, 110), (240, 80), (100, 170),
-                                (180, 60)]):
-        _still(d / f"image_{i + 1:04d}.png", (x, y), ((10 + 20 * i, 10), (90 + 20 * i, 60)))
-        rows.append(f"image_{i + 1:04d}.png,green,{x - 34},{y - 34},68,68")
-    boxes = tmp_path / "boxes.csv"
-    boxes.write_text("\n".join(rows) + "\n")
-    return d, boxes
 
 
 @pytest.fixture

@@ -9,10 +9,19 @@ from pathlib import Path
 import typer
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
 
 from balloon_cli import profile as profiles
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
+
+#: Where each `[camera.gains]` value lives on the sensor (page: registers).
+_GAIN_REGISTERS = {
+    "exposure": "p0 0x03/0x04", "global_gain": "p0 0xb0", "pre_gain": "p0 0xb1",
+    "post_gain": "p0 0xb2", "r_gain": "p0 0xb3", "g_gain": "p0 0xb4", "b_gain": "p0 0xb5",
+    "saturation": "p2 0xd0", "saturation_cb": "p2 0xd1", "saturation_cr": "p2 0xd2",
+    "contrast": "p2 0xd3", "luma_offset": "p2 0xd5",
+}
 
 PORT_HELP = ("Serial port or pyserial URL (e.g. /dev/ttyACM0, COM5, emu://nicla?video=clip.mp4). "
              "Default: $BALLOON_PORT, then auto-detect.")
@@ -72,9 +81,14 @@ def gains(
     if as_json:
         _console.out.print_json(json.dumps(data))
         return
-    regs = ", ".join(f"{k}={v}" for k, v in values.__dict__.items())
-    _console.out.print(escape(f"gains → {path} ({'created' if created else 'updated [camera]'})"))
-    _console.out.print(regs, markup=False)
+    table = Table(title=escape(f"gains → {path} ({'created' if created else 'updated [camera]'})"),
+                  title_justify="left")
+    table.add_column("register")
+    table.add_column("GC2145", style="dim")
+    table.add_column("value", justify="right")
+    for key, value in values.__dict__.items():
+        table.add_row(key, _GAIN_REGISTERS[key], str(value))
+    _console.out.print(table)
 
 
 @app.command()
@@ -86,11 +100,15 @@ def sample(
     profile: str = typer.Option(None, "--profile", help="Use this profile's frame size and "
                                                         "locked gains."),
     port: str = typer.Option(None, "--port", "-p", help=PORT_HELP),
-    frames: int = typer.Option(0, "--frames", min=0, help="Stop after N frames (0: no limit)."),
+    frames: int = typer.Option(0, "--count", "--frames", min=0,
+                               help="Stop after N frames, 9 pairs each (0: no limit)."),
     duration: float = typer.Option(0.0, "--duration", min=0.0, help="Stop after S seconds of "
                                                                      "camera time (0: no limit)."),
     append: bool = typer.Option(False, "--append", help="Add to an existing CSV."),
     force: bool = typer.Option(False, "--force", help="Replace an existing CSV."),
+    legacy_text: bool = typer.Option(False, "--legacy-text",
+                                     help="Also write the seed's '(a, b), (a, b), (a, b),' "
+                                          "text format beside the CSV (FILE.txt)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Stream LAB A/B cell means from the live camera into a CSV (Ctrl-C stops and keeps all)."""
@@ -101,18 +119,25 @@ def sample(
         raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
     base = _load_or_default(profile)
     path = output or Path(f"samples-{side}.csv")
-    recorder = CsvRecorder(path, append=append, overwrite=force)
+    recorder = CsvRecorder(path, append=append, overwrite=force, legacy_text=legacy_text)
     interrupted = None
     progress = Progress(TextColumn("sampling {task.fields[side]}"), BarColumn(),
-                        TextColumn("{task.completed} frames, {task.fields[garbled]} garbled"),
+                        TextColumn("{task.completed} frames · {task.fields[rate]} pairs/s · "
+                                   "mean a, b {task.fields[mean]} · {task.fields[garbled]} "
+                                   "garbled"),
                         TimeElapsedColumn(), console=_console.err, transient=True,
                         disable=as_json)
     try:
         with _open(port) as transport, progress:
-            task = progress.add_task("sample", total=frames or None, side=side, garbled=0)
+            task = progress.add_task("sample", total=frames or None, side=side, garbled=0,
+                                     rate="–", mean="–")
 
-            def on_progress(n: int, garbled: int) -> None:
-                progress.update(task, completed=n, garbled=garbled)
+            def on_progress(p) -> None:
+                elapsed = progress.tasks[0].elapsed or 0.0
+                rate = f"{p.pairs / elapsed:,.0f}" if elapsed > 0 else "–"
+                mean = "–" if p.mean_ab is None else f"{p.mean_ab[0]:.1f}, {p.mean_ab[1]:.1f}"
+                progress.update(task, completed=p.frames, garbled=p.garbled, rate=rate,
+                                mean=mean)
 
             try:
                 run = run_sampling(transport, base, side, recorder, frames=frames,
@@ -125,6 +150,8 @@ def sample(
         raise
     summary = {"path": str(run.path) if run.path else None, "frames": run.frames,
                "rows": run.rows, "garbled": run.garbled, "stopped": run.stopped}
+    if legacy_text:
+        summary["legacy_text"] = str(recorder.legacy_path) if run.path else None
     if as_json:
         _console.out.print_json(json.dumps(summary))
     else:

@@ -99,8 +99,6 @@ def _clip_roi(shape: tuple[int, ...], roi: Sequence[int] | None) -> tuple[int, i
 
 def _channel_stats(counts: NDArray[np.int64], first: int, n: int) -> tuple[int, ...]:
     """mean, median, mode, stdev, min, max, lq, uq of one histogram, as the firmware."""
-    nb = counts.shape[0]
-    values = np.arange(nb, dtype=np.float64) + first
     bins = (counts.astype(_F32) * (_F32(1.0) / _F32(n))).astype(_F32)
     nz = np.flatnonzero(counts)
     plain = n <= _PLAIN_FMA_MAX_N

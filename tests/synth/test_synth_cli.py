@@ -9,7 +9,6 @@ from pathlib import Path
 import cv2
 import pytest
 
-import balloon_cli.cli.synth  # noqa: F401  (registers the command on the app)
 from balloon_cli.synth import SCENES, TRUTH_COLUMNS
 
 

@@ -31,15 +31,19 @@ class Statistics:
     else the ROI as a one-cell grid. The other fields are computed in full on first use.
     """
 
-    def __init__(self, lab, roi, means=None) -> None:
-        self._lab, self._roi, self._means, self._full = lab, roi, means, None
+    def __init__(self, image, roi, means=None) -> None:
+        self._image, self._roi, self._means, self._full = image, roi, means, None
         if means is None:
             from balloon_cli.imlib.stats import _clip_roi
 
-            _clip_roi(lab.shape, roi)  # ValueError now, as the board raises at once
+            _clip_roi(image._a.shape, roi)  # ValueError now, as the board raises at once
+
+    @property
+    def _lab(self):
+        return self._image._lab_array()
 
     def _mean(self, channel: int) -> int:
-        if self._means is None:
+        if self._means is None or self._means[channel] is None:
             from balloon_cli.imlib.stats import _clip_roi
 
             x, y, w, h = _clip_roi(self._lab.shape, self._roi)
@@ -272,7 +276,7 @@ class Image:
         return self._lab
 
     def get_statistics(self, roi=None, thresholds=None, invert=False, **kwargs):
-        return Statistics(self._lab_array(), roi, self._cell_means(roi))
+        return Statistics(self, roi, self._cell_means(roi))
 
     def _cell_means(self, roi):
         """[L, A, B] means of `roi` if it is a cell of a grid of equal cells from (0, 0), else None.
@@ -293,9 +297,14 @@ class Image:
             return None
         table = self._grids.get((w, h))
         if table is None:
-            means = _imlib().grid_means(self._lab_array(), height // h, width // w)
-            table = self._grids[(w, h)] = means.tolist()
-        return table[y // h][x // w]
+            if self._a.dtype == np.uint16:
+                # A and B straight from RGB565 (imlib's fused exact path); L only if asked for.
+                table = _imlib().ab_grid_means_rgb565(self._a, height // h, width // w)
+            else:
+                table = _imlib().grid_means(self._lab_array(), height // h, width // w)
+            self._grids[(w, h)] = table
+        cell = table[y // h, x // w].tolist()
+        return [None, *cell] if len(cell) == 2 else cell
 
     get_stats = get_statistics
 
