@@ -19,8 +19,12 @@ def main(argv: list[str]) -> int:
     for name in names:
         print(f"== {name}", flush=True)
         start = time.perf_counter()
-        module = importlib.import_module(f"benchmarks.{name}")
-        ok = module.main()
+        try:
+            module = importlib.import_module(f"benchmarks.{name}")
+            ok = module.main()
+        except Exception as exc:  # one broken benchmark must not hide the others' numbers
+            print(f"   failed: {type(exc).__name__}: {exc}")
+            ok = False
         print(f"   ({time.perf_counter() - start:.1f} s)\n", flush=True)
         if ok is False:
             failed.append(name)

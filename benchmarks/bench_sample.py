@@ -30,6 +30,9 @@ def main() -> bool:
             run = run_sampling(transport, profiles.Profile.new("bench"), "center",
                                CsvRecorder(path), frames=FRAMES)
             seconds = time.perf_counter() - start
+        if run.path is None:
+            print(f"sample via emu://: no frame arrived ({run.stopped}: {run.error}): MISSED")
+            return False
         on_disk = read_samples(path).n
     pairs = run.frames * CELLS
     rate = pairs / seconds

@@ -98,11 +98,15 @@ class Camera:
             view = view[:, ::-1]
         if self.vflip:
             view = view[::-1]
-        scaled = np.clip(view.astype(np.float32) * self.chip.channel_factors(), 0, 255).astype(np.uint8)
+        factors = self.chip.channel_factors()
+        if np.all(factors == 1.0):  # neutral registers: the scene as it is (bit for bit)
+            scaled = np.ascontiguousarray(view)
+        else:
+            scaled = np.clip(view.astype(np.float32) * factors, 0, 255).astype(np.uint8)
         if self.pixformat == GRAYSCALE:
             gray = (scaled[..., 0] * 0.299 + scaled[..., 1] * 0.587 + scaled[..., 2] * 0.114)
             return np.clip(gray + 0.5, 0, 255).astype(np.uint8)
-        r = scaled[..., 0].astype(np.uint16) >> 3
-        g = scaled[..., 1].astype(np.uint16) >> 2
-        b = scaled[..., 2].astype(np.uint16) >> 3
-        return ((r << 11) | (g << 5) | b).astype(np.uint16)
+        # RGB565 by truncation: r >> 3 << 11 | g >> 2 << 5 | b >> 3 (OpenCV's "BGR565" packing
+        # of an RGB-ordered image is exactly that).
+        packed = cv2.cvtColor(scaled, cv2.COLOR_RGB2BGR565)
+        return packed.view(np.uint16).reshape(scaled.shape[:2])

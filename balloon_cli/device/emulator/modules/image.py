@@ -23,6 +23,11 @@ def _imlib():
     return imlib
 
 
+#: How many cells of one grid a script may ask for one by one before the whole grid is
+#: computed at once (the sampler asks for 9, the detector for every cell).
+_PER_CELL_ASKS = 16
+
+
 class Statistics:
     """``img.get_statistics()`` result: every field is a method, as on the board.
 
@@ -33,10 +38,12 @@ class Statistics:
 
     def __init__(self, image, roi, means=None) -> None:
         self._image, self._roi, self._means, self._full = image, roi, means, None
+        self._clipped = None
         if means is None:
             from balloon_cli.imlib.stats import _clip_roi
 
-            _clip_roi(image._a.shape, roi)  # ValueError now, as the board raises at once
+            # ValueError now, as the board raises at once; kept for the means.
+            self._clipped = _clip_roi(image._a.shape, roi)
 
     @property
     def _lab(self):
@@ -46,9 +53,14 @@ class Statistics:
         if self._means is None or self._means[channel] is None:
             from balloon_cli.imlib.stats import _clip_roi
 
-            x, y, w, h = _clip_roi(self._lab.shape, self._roi)
-            block = self._lab[y:y + h, x:x + w]
-            self._means = [int(v) for v in _imlib().grid_means(block, 1, 1)[0, 0]]
+            pixels = self._image._a
+            x, y, w, h = self._clipped or _clip_roi(pixels.shape, self._roi)
+            if channel and pixels.dtype == np.uint16:  # A/B: the fused exact path on the ROI
+                a, b = _imlib().ab_grid_means_rgb565(pixels[y:y + h, x:x + w], 1, 1)[0, 0]
+                self._means = [None if self._means is None else self._means[0], int(a), int(b)]
+            else:
+                block = self._lab[y:y + h, x:x + w]
+                self._means = [int(v) for v in _imlib().grid_means(block, 1, 1)[0, 0]]
         return self._means[channel]
 
     def l_mean(self):
@@ -201,6 +213,7 @@ class Image:
             self._a = rng.integers(0, 65536, shape, dtype=np.uint16)
         self._lab = None
         self._grids = {}
+        self._grid_asks = {}
 
     @classmethod
     def _wrap(cls, array: np.ndarray) -> "Image":
@@ -208,6 +221,7 @@ class Image:
         img._a = array
         img._lab = None
         img._grids = {}
+        img._grid_asks = {}
         return img
 
     # -- geometry --------------------------------------------------------------------------
@@ -232,6 +246,7 @@ class Image:
     def _changed(self) -> "Image":
         self._lab = None
         self._grids = {}
+        self._grid_asks = {}
         return self
 
     # -- pixels ----------------------------------------------------------------------------
@@ -297,6 +312,11 @@ class Image:
             return None
         table = self._grids.get((w, h))
         if table is None:
+            # A script that reads a few cells (the sampler's 3x3 block) pays per cell; one that
+            # reads a whole grid (the detector's 216 cells) gets the grid in one pass.
+            asked = self._grid_asks[(w, h)] = self._grid_asks.get((w, h), 0) + 1
+            if asked <= _PER_CELL_ASKS:
+                return None
             if self._a.dtype == np.uint16:
                 # A and B straight from RGB565 (imlib's fused exact path); L only if asked for.
                 table = _imlib().ab_grid_means_rgb565(self._a, height // h, width // w)
