@@ -219,8 +219,8 @@ def test_raw_bmps_are_the_emulators_frames_and_eval_agrees(tmp_path: Path, monke
             seen.append((index, None))
         return index
 
-    def spy_render(self, rgb):
-        out = render(self, rgb)
+    def spy_render(self, rgb, **kwargs):
+        out = render(self, rgb, **kwargs)
         if ours(self):
             seen[-1] = (seen[-1][0], out.copy())
         return out

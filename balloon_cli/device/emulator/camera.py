@@ -35,6 +35,7 @@ class Camera:
         self.hmirror = self.vflip = False
         self.frame_count = 0
         self.initialised = False
+        self._views: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def reset(self) -> None:
         """``sensor.reset()``: default register table, FOV_WIDE cleared, no format or size."""
@@ -62,7 +63,10 @@ class Camera:
         if not self.initialised or self.pixformat is None or self.framesize is None:
             raise RuntimeError("Sensor is not initialized" if not self.initialised else
                                "Pixel format or frame size is not set")
-        return self.render(self.frames.frame(self.skip()))
+        index = self.skip()
+        rgb = self.frames.frame(index)
+        keeps = getattr(self.frames, "keeps", None)
+        return self.render(rgb, cache=bool(keeps and keeps(index)))
 
     def skip(self) -> int:
         """Wait for the next frame without reading it out (``skip_frames``); its index."""
@@ -75,10 +79,28 @@ class Camera:
         self.frame_count += 1
         return index
 
-    def render(self, rgb: np.ndarray) -> np.ndarray:
+    def render(self, rgb: np.ndarray, cache: bool = False) -> np.ndarray:
+        """The sensor's readout of scene frame `rgb` at the current settings.
+
+        Args:
+            cache: `rgb` is a frame the source keeps (a short looping clip): keep its
+                resized view too, so each frame is resized once, not once per loop.
+        """
+        width, height = self.framesize
+        if not cache:
+            return self._readout(self._view(rgb, width, height))
+        key = (id(rgb), width, height, self.window, self.hmirror, self.vflip)
+        hit = self._views.get(key)
+        if hit is not None and hit[0] is rgb:
+            view = hit[1]
+        else:
+            view = self._view(rgb, width, height)
+            self._views[key] = (rgb, view)  # the source keeps rgb alive, so id() is unique
+        return self._readout(view)
+
+    def _view(self, rgb: np.ndarray, width: int, height: int) -> np.ndarray:
         import cv2
 
-        width, height = self.framesize
         if getattr(self.frames, "spans_sensor", True):
             # a scene spanning the sensor array: read out the window, then scale it
             src_h, src_w = rgb.shape[:2]
@@ -98,6 +120,11 @@ class Camera:
             view = view[:, ::-1]
         if self.vflip:
             view = view[::-1]
+        return view
+
+    def _readout(self, view: np.ndarray) -> np.ndarray:
+        import cv2
+
         factors = self.chip.channel_factors()
         if np.all(factors == 1.0):  # neutral registers: the scene as it is (bit for bit)
             scaled = np.ascontiguousarray(view)

@@ -7,6 +7,8 @@ import math
 import numpy as np
 
 DEFAULT_FPS = 30.0
+#: Decoded frames kept per video (about 230 kB each at 320x240).
+CACHED_FRAMES = 128
 
 
 class VideoFrames:
@@ -36,6 +38,7 @@ class VideoFrames:
 
         self._cv2 = cv2
         self.path = path
+        self._cache: dict[int, np.ndarray] = {}
         self._files = _image_files(path)
         if self._files is not None:
             self.fps = float(fps or DEFAULT_FPS)
@@ -77,9 +80,28 @@ class VideoFrames:
         return self._cv2.cvtColor(bgr, self._cv2.COLOR_BGR2RGB)
 
     def frame(self, index: int) -> np.ndarray:
-        """Frame ``index`` (modulo the video's length), RGB uint8 (H, W, 3)."""
+        """Frame ``index`` (modulo the video's length), RGB uint8 (H, W, 3).
+
+        The first CACHED_FRAMES frames are kept once decoded, so a short looping clip is
+        decoded once (and the same index always gives the same array object).
+        """
         if self._length is not None:
             index %= self._length
+        cached = self._cache.get(index)
+        if cached is not None:
+            return cached
+        frame = self._decode(index)
+        if index < CACHED_FRAMES:
+            self._cache[index] = frame
+        return frame
+
+    def keeps(self, index: int) -> bool:
+        """True when frame `index` stays cached (the same array every time it is asked for)."""
+        if self._length is not None:
+            index %= self._length
+        return index in self._cache
+
+    def _decode(self, index: int) -> np.ndarray:
         if index == self._last_index and self._last is not None:
             return self._last
         if self._files is not None:
