@@ -10,13 +10,14 @@
 from .blobs import Blob, find_blobs
 from .lab import BOARDS, bgr888_to_rgb565, lab_table, rgb565_to_lab, rgb888_to_rgb565
 from .morph import binary, close, dilate, erode, fill_rect, open_
-from .stats import Statistics, ab_grid_means_bgr, ab_grid_means_rgb565, grid_channel_means, grid_means, statistics
+from .stats import Statistics, ab_cell_means_rgb565, ab_grid_means_bgr, ab_grid_means_rgb565, grid_channel_means, grid_means, statistics
 
 __all__ = [
     "BOARDS",
     "Blob",
     "Statistics",
     "ab_grid_means_bgr",
+    "ab_cell_means_rgb565",
     "ab_grid_means_rgb565",
     "bgr888_to_rgb565",
     "binary",

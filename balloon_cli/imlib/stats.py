@@ -382,6 +382,33 @@ def ab_grid_means_rgb565(frame_rgb565: NDArray[np.uint16], rows: int, cols: int,
     return _ab_means(ab, rows, cols, ch, cw)
 
 
+def ab_cell_means_rgb565(block_rgb565: NDArray[np.uint16], board: str = "nicla") -> tuple[int, int]:
+    """Firmware ``get_statistics`` A and B means of one RGB565 ROI block.
+
+    Equal to ``ab_grid_means_rgb565(block_rgb565, 1, 1)[0, 0]`` with less overhead, for
+    scripts that read a few cells (the sampler's 3 x 3 block) rather than a whole grid.
+
+    Args:
+        block_rgb565: (h, w) uint16 pixels of the ROI (already clipped to the image).
+        board: ``"nicla"`` (default) or ``"lut"``.
+
+    Returns:
+        (A mean, B mean) as ints.
+    """
+    table = _ab_table(_check_board(board))
+    pairs = np.take(table, np.asarray(block_rgb565, dtype=np.uint16)).view(np.uint8).reshape(-1, 2)
+    n = pairs.shape[0]
+    if n == 0:
+        raise ValueError("empty ROI")
+    means = []
+    for k, total in enumerate(pairs.sum(axis=0, dtype=np.int64).tolist()):
+        q, rem = divmod(total - 128 * n, n)
+        if rem == 0 or (n > _RISKY_ONLY_EXACT_N and min(rem, n - rem) <= _risky_distance(n)):
+            q = _mean_from_counts(np.bincount(pairs[:, k], minlength=256), -128, n)
+        means.append(int(q))
+    return means[0], means[1]
+
+
 def ab_grid_means_bgr(frame_bgr: NDArray[np.uint8], rows: int, cols: int, board: str = "nicla") -> NDArray[np.int64]:
     """:func:`ab_grid_means_rgb565` of an OpenCV BGR888 frame truncated to RGB565.
 

@@ -398,3 +398,18 @@ def test_close_open_fast_path_equals_composition(seed: int, h: int, w: int, k: i
     windows = np.lib.stride_tricks.sliding_window_view(padded, (2 * k + 1, 2 * k + 1)).sum(axis=(2, 3))
     assert np.array_equal(counts_keep, np.where(windows >= n, mask, 0).astype(np.uint8))
     assert np.array_equal(dilate(mask, k), np.where(windows > 0, 255, mask).astype(np.uint8))
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 40), st.integers(0, 2**32 - 1), st.booleans())
+def test_ab_cell_means_equal_the_one_cell_grid(h, w, seed, flat):
+    from balloon_cli.imlib import ab_cell_means_rgb565, ab_grid_means_rgb565
+
+    rng = np.random.default_rng(seed)
+    if flat:  # uniform and near-uniform cells: where the float32 mean can differ from floor
+        block = np.full((h, w), rng.integers(0, 65536), np.uint16)
+        block.flat[: rng.integers(0, h * w + 1)] = rng.integers(0, 65536)
+    else:
+        block = rng.integers(0, 65536, (h, w), dtype=np.uint16)
+    for board in ("nicla", "lut"):
+        assert ab_cell_means_rgb565(block, board) == tuple(ab_grid_means_rgb565(block, 1, 1, board)[0, 0])

@@ -56,7 +56,7 @@ class Statistics:
             pixels = self._image._a
             x, y, w, h = self._clipped or _clip_roi(pixels.shape, self._roi)
             if channel and pixels.dtype == np.uint16:  # A/B: the fused exact path on the ROI
-                a, b = _imlib().ab_grid_means_rgb565(pixels[y:y + h, x:x + w], 1, 1)[0, 0]
+                a, b = _imlib().ab_cell_means_rgb565(pixels[y:y + h, x:x + w])
                 self._means = [None if self._means is None else self._means[0], int(a), int(b)]
             else:
                 block = self._lab[y:y + h, x:x + w]
