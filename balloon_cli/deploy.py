@@ -166,7 +166,8 @@ def _with_times(result: FlashResult, seconds: float, render_seconds: float) -> F
 
 
 # -- raw REPL ---------------------------------------------------------------------------------
-_SWAP = """\
+# Camera-side helper both scripts below start with: does a path exist on /flash?
+_EXISTS = """\
 import os
 def _bx(p):
     try:
@@ -174,6 +175,8 @@ def _bx(p):
         return True
     except OSError:
         return False
+"""
+_SWAP = _EXISTS + """\
 _bm = _bx({main!r})
 if _bm and _bx({backup!r}):
     os.remove({backup!r})
@@ -350,14 +353,7 @@ def restore(port: str | None = None, *, reset: bool = True,
                        backup=BACKUP, reset=reset, seconds=time.perf_counter() - t0)
 
 
-_RESTORE = """\
-import os
-def _bx(p):
-    try:
-        os.stat(p)
-        return True
-    except OSError:
-        return False
+_RESTORE = _EXISTS + """\
 if _bx({new!r}):
     os.remove({new!r})
 if _bx({main!r}):
