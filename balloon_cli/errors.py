@@ -14,6 +14,18 @@ EXIT_THRESHOLD = 3  # a score below --fail-under
 EXIT_INTERRUPTED = 130
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C after a long-running command saved what it had received.
+
+    Sampling, recording and monitoring raise it once their output is safe; the CLI reports
+    :attr:`result` (the partial run), then re-raises so the funnel exits 130.
+    """
+
+    def __init__(self, result: object) -> None:
+        super().__init__()
+        self.result = result
+
+
 class BalloonError(Exception):
     """Base of every error balloon reports to a user.
 

@@ -37,7 +37,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from balloon_cli.errors import DeviceError
+from balloon_cli.errors import DeviceError, Interrupted
 
 #: The per-frame line, field by field (see the module docstring).
 FRAME_LINE_FORMAT = "F,<n>,<dt_ms>,<trk>,<x>,<y>,<r>,<bx>,<by>,<bw>,<bh>,<score>,<check>"
@@ -291,7 +291,7 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
 
     Raises:
         KeyboardInterrupt: Ctrl-C; its ``result`` attribute holds the
-            :class:`MonitorResult` (see :class:`MonitorInterrupted`).
+            :class:`MonitorResult` (see :class:`balloon_cli.errors.Interrupted`).
     """
     from balloon_cli.device import ConnectionLost
 
@@ -326,7 +326,7 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
                 if done() is not None:
                     break
     except KeyboardInterrupt:
-        raise MonitorInterrupted(MonitorResult(stats, "interrupted")) from None
+        raise Interrupted(MonitorResult(stats, "interrupted")) from None
 
 
 def _handle_line(line: str, stats: MonitorStats, on_frame: FrameCallback | None,
@@ -350,11 +350,3 @@ def _handle_line(line: str, stats: MonitorStats, on_frame: FrameCallback | None,
         stats.other += 1
     if on_text is not None:
         on_text(text, stats)
-
-
-class MonitorInterrupted(KeyboardInterrupt):
-    """Ctrl-C during :func:`monitor`; carries the :class:`MonitorResult`."""
-
-    def __init__(self, result: MonitorResult) -> None:
-        super().__init__()
-        self.result = result

@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 
 from balloon_cli import firmware
 from balloon_cli.device.session import stream_script
-from balloon_cli.errors import BalloonError, DeviceError, OutputError, VideoError
+from balloon_cli.errors import BalloonError, DeviceError, Interrupted, OutputError, VideoError
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
 
@@ -419,14 +419,6 @@ class RecordRun:
                 "stopped": self.stopped}
 
 
-class RecordingInterrupted(KeyboardInterrupt):
-    """Ctrl-C during recording, after what arrived was saved; carries the :class:`RecordRun`."""
-
-    def __init__(self, run: RecordRun) -> None:
-        super().__init__()
-        self.run = run
-
-
 def check_options(*, frames: int = 0, duration_s: float = 0, quality: int = DEFAULT_QUALITY,
                   raw: bool = False) -> None:
     """Raise :class:`RecordError` for options that cannot work (before touching the camera)."""
@@ -469,7 +461,8 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
         progress: called with a :class:`RecordProgress` after every line.
 
     Raises:
-        RecordingInterrupted: after the output is committed, so the CLI can exit 130.
+        Interrupted: after the output is committed (its ``result`` is the RecordRun), so the
+            CLI can exit 130.
 
     Example:
         >>> with open_transport("emu://nicla") as t:                     # doctest: +SKIP
@@ -542,7 +535,7 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
                     else state["t_last"] - state["t_first"],
                     link_bytes=state["bytes"], stopped=stopped, error=error)
     if stopped == "interrupted":
-        raise RecordingInterrupted(run)
+        raise Interrupted(run)
     return run
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from balloon_cli import firmware
 from balloon_cli.device.session import stream_script
-from balloon_cli.errors import DeviceError, SampleError
+from balloon_cli.errors import DeviceError, Interrupted, SampleError
 from balloon_cli.profile import Profile
 from balloon_cli.samples import CSV_COLUMNS
 
@@ -281,13 +281,5 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     run = SampleRun(path=path, frames=counts["frames"], rows=recorder.rows,
                     garbled=counts["garbled"], stopped=stopped, error=error)
     if stopped == "interrupted":
-        raise SamplingInterrupted(run)
+        raise Interrupted(run)
     return run
-
-
-class SamplingInterrupted(KeyboardInterrupt):
-    """Ctrl-C during sampling, after what arrived was saved; carries the :class:`SampleRun`."""
-
-    def __init__(self, run: SampleRun) -> None:
-        super().__init__()
-        self.run = run

@@ -17,7 +17,8 @@ from balloon_cli.device import open_transport
 from balloon_cli.device.emulator.camera import Camera
 from balloon_cli.device.emulator.modules.image import _bmp
 from balloon_cli.pipeline.measure import bgr_to_rgb565
-from balloon_cli.record import (Frame, Recorder, RecordError, RecordingInterrupted,
+from balloon_cli.errors import Interrupted
+from balloon_cli.record import (Frame, Recorder, RecordError,
                                 format_frame_line, parse_frame_line, rgb565_bmp, run_recording,
                                 times_path_for)
 
@@ -281,9 +282,9 @@ def test_ctrl_c_keeps_every_complete_frame(tmp_path: Path, monkeypatch):
         return original(self, frame, size_wh)
 
     monkeypatch.setattr(Recorder, "write", write_then_interrupt)
-    with pytest.raises(RecordingInterrupted) as info:
+    with pytest.raises(Interrupted) as info:
         _record("emu://nicla", tmp_path / "run.mp4")
-    run = info.value.run
+    run = info.value.result
     assert (run.frames, run.stopped) == (7, "interrupted")
     assert len(read_video(tmp_path / "run.mp4")) == 7
     assert len(read_times(tmp_path / "run.times.csv")) == 7

@@ -112,8 +112,8 @@ def sample(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Stream LAB A/B cell means from the live camera into a CSV (Ctrl-C stops and keeps all)."""
-    from balloon_cli.errors import SampleError
-    from balloon_cli.sampling import SIDES, CsvRecorder, SamplingInterrupted, run_sampling
+    from balloon_cli.errors import Interrupted, SampleError
+    from balloon_cli.sampling import SIDES, CsvRecorder, run_sampling
 
     if side not in SIDES:
         raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
@@ -142,8 +142,8 @@ def sample(
             try:
                 run = run_sampling(transport, base, side, recorder, frames=frames,
                                    duration_s=duration, progress=on_progress)
-            except SamplingInterrupted as exc:
-                run, interrupted = exc.run, exc
+            except Interrupted as exc:
+                run, interrupted = exc.result, exc
     except BaseException:
         if not recorder.closed:  # failed before sampling started
             recorder.discard()

@@ -14,10 +14,9 @@ from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, Trans
 from balloon_cli import profile as profiles
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
-from balloon_cli.errors import EXIT_USAGE
+from balloon_cli.cli.device import PORT_HELP
+from balloon_cli.errors import EXIT_USAGE, Interrupted
 
-PORT_HELP = ("Serial port or pyserial URL (e.g. /dev/ttyACM0, COM5, emu://nicla?video=clip.mp4). "
-             "Default: $BALLOON_PORT, then auto-detect.")
 _STEPS = {"render": "rendering main.py", "compare": "comparing with the camera's main.py",
           "upload": "uploading main.py", "swap": "moving main.py into place",
           "reset": "resetting the camera", "wait": "waiting for the detector's first frames",
@@ -124,7 +123,6 @@ def monitor(
     from rich.live import Live
 
     from balloon_cli.device import open_transport
-    from balloon_cli.monitor import MonitorInterrupted
     from balloon_cli.monitor import monitor as run_monitor
 
     def emit(obj: dict) -> None:
@@ -171,7 +169,7 @@ def monitor(
         try:
             result = run_monitor(transport, duration_s=duration, max_frames=frames,
                                  on_frame=on_frame, on_text=on_text)
-        except MonitorInterrupted as exc:
+        except Interrupted as exc:
             result, interrupted = exc.result, exc
         finally:
             if live_ok:

@@ -9,10 +9,9 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from balloon_cli import profile as profiles
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
-from balloon_cli.errors import EXIT_USAGE
+from balloon_cli.cli.device import PORT_HELP
+from balloon_cli.errors import EXIT_USAGE, Interrupted
 
-PORT_HELP = ("Serial port or pyserial URL (e.g. /dev/ttyACM0, COM5, emu://nicla?video=clip.mp4). "
-             "Default: $BALLOON_PORT, then auto-detect.")
 
 
 def _usage(message: str) -> None:
@@ -53,7 +52,7 @@ def record(
     camera_frame are frames dropped because they arrived garbled.
     """
     from balloon_cli.device import open_transport
-    from balloon_cli.record import Recorder, RecordingInterrupted, check_options, run_recording
+    from balloon_cli.record import Recorder, check_options, run_recording
 
     if output is None:
         _usage("missing option '-o' / '--output' (a .mp4 file, or a DIR/ for image files)")
@@ -82,8 +81,8 @@ def record(
                 run = run_recording(transport, base, recorder, quality=quality,
                                     frames=frames or 0, duration_s=duration or 0.0,
                                     progress=on_progress)
-            except RecordingInterrupted as exc:
-                run, interrupted = exc.run, exc
+            except Interrupted as exc:
+                run, interrupted = exc.result, exc
     except BaseException:
         if not recorder.closed:  # failed before recording started
             recorder.discard()
