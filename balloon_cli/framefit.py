@@ -35,16 +35,19 @@ import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from balloon_cli import profile as profiles
 from balloon_cli.errors import TruthError
-from balloon_cli.pipeline import Detector
-from balloon_cli.pipeline.measure import CellMeans, sensor_frame
-from balloon_cli.video import open_source
+
+if TYPE_CHECKING:
+    from balloon_cli.pipeline import Detector
+
+# The detector and the video readers (OpenCV, imlib) are imported where they are used, so
+# that importing this module — and with it every `balloon` command — stays cheap.
 
 DEFAULT_LABEL = "green"
 DEFAULT_REPEATS = 3
@@ -181,6 +184,8 @@ def load_frames(source: str | os.PathLike[str], table: BoxTable,
         TruthError: a labelled frame is not in the source.
     """
     want = set(table.frames if names is None else names)
+    from balloon_cli.video import open_source
+
     src = open_source(source)
     out: dict[str, LabelledFrame] = {}
     for index, name, frame in src:
@@ -215,6 +220,8 @@ def cell_samples(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
     det = profile.detector
     rows, cols = det.grid_rows, det.grid_cols
     cw, ch = width // cols, height // rows
+    from balloon_cli.pipeline.measure import CellMeans, sensor_frame
+
     means = CellMeans(rows, cols, board)
     pos: list[list[int]] = []
     bg: list[list[int]] = []
@@ -300,6 +307,8 @@ def score_stills(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
                  label: str = DEFAULT_LABEL, repeats: int = DEFAULT_REPEATS,
                  board: str = "nicla") -> StillScore:
     """Score `profile` on every frame of `frames` (see the module docstring for the rule)."""
+    from balloon_cli.pipeline import Detector
+
     det = Detector(profile, board=board)
     outs = tuple(score_still(det, fr, label=label, repeats=repeats) for fr in frames)
     n = len(outs)

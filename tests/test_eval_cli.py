@@ -65,7 +65,7 @@ def test_eval_progress_bar_on_a_terminal(cli, clip, monkeypatch):
 
     from balloon_cli.cli import _console
 
-    import balloon_cli.cli.eval as cmd
+    import balloon_cli.evaluate as cmd  # the command imports evaluate() from here when it runs
 
     calls = []
     real = cmd.evaluate

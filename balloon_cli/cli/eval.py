@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -14,8 +15,10 @@ from rich.table import Table
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE
-from balloon_cli.evaluate import EvalReport, evaluate
 from balloon_cli.metrics import FAIL_UNDER_METRICS, Scores, check_fail_under
+
+if TYPE_CHECKING:
+    from balloon_cli.evaluate import EvalReport
 
 COMPARE_CHOICES = ("legacy",)
 
@@ -177,6 +180,8 @@ def eval_(
                       margin_px=margin, plot_dir=plot)
     if compare is not None:
         kwargs.update(compare_legacy=True)
+    from balloon_cli.evaluate import evaluate  # here: it loads the detector (OpenCV, imlib)
+
     if not as_json and _console.err.is_terminal:
         with Progress(TextColumn("eval"), BarColumn(), MofNCompleteColumn(),
                       TimeRemainingColumn(), console=_console.err, transient=True) as bar:
