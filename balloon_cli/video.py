@@ -374,7 +374,7 @@ def draw_overlays(frame_bgr: NDArray[np.uint8], result: Any, params: dict[str, A
     """
     img = frame_bgr.copy()
     cw, ch = params["cell_w"], params["cell_h"]
-    for r, c in zip(*np.nonzero(result.cells)):
+    for r, c in result.filled:
         x, y = int(c) * cw, int(r) * ch
         cv2.rectangle(img, (x, y), (x + cw - 1, y + ch - 1), CELL_BGR, 1)
     if result.blob is not None:

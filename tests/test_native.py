@@ -184,15 +184,39 @@ def test_changed_cells_recomputes_only_changed_cells_and_stays_exact(monkeypatch
     frames.append(frames[-1].copy())
     cm = CellMeans(12, 18)
     for f in frames:
-        assert cm(f) == _pure_means(f, 12, 18, monkeypatch).tolist()
+        assert _lists(cm(f)) == _pure_means(f, 12, 18, monkeypatch).tolist()
     stream = cm._local.fn
     assert stream.reused == 12 * 18  # the last frame repeats the one before: all reused
     f565 = _bgr565(frames[3])
-    assert cm(f565) == _pure_means(f565, 12, 18, monkeypatch).tolist()
+    assert _lists(cm(f565)) == _pure_means(f565, 12, 18, monkeypatch).tolist()
     g565 = f565.copy()
     g565[5, 5] ^= 0x0800
-    assert cm(g565) == _pure_means(g565, 12, 18, monkeypatch).tolist()
+    assert _lists(cm(g565)) == _pure_means(g565, 12, 18, monkeypatch).tolist()
     assert cm._local.fn.computed == 12 * 18 + 1
+
+
+def _lists(means):
+    return [[list(ab) for ab in row] for row in means]
+
+
+@needs_native
+def test_changed_cells_share_the_unchanged_rows_and_cells():
+    """The result is immutable nested tuples; an unchanged row is the previous result's
+    own tuple, and in a changed row only the recomputed cells are new objects."""
+    from balloon_cli.pipeline.measure import CellMeans
+
+    rng = np.random.default_rng(5)
+    f = rng.integers(0, 256, (240, 320, 3), dtype=np.uint8)
+    cm = CellMeans(12, 18)
+    a = cm(f)
+    assert isinstance(a, tuple) and all(isinstance(row, tuple) for row in a)
+    b = cm(f.copy())
+    assert a == b and all(x is y for x, y in zip(a, b))
+    g = f.copy()
+    g[45, 40] ^= 0xFF  # pixel (x 40, y 45): cell row 2 (20-pixel rows), column 2 (17-pixel columns)
+    c = cm(g)
+    assert [x is y for x, y in zip(b, c)] == [r != 2 for r in range(12)]
+    assert [x is y for x, y in zip(b[2], c[2])] == [col != 2 for col in range(18)]
 
 
 @needs_native
@@ -209,4 +233,4 @@ def test_native_means_read_strided_views(monkeypatch):
         want = _pure_means(v, 12, 18, monkeypatch).tolist()
         assert stats.ab_grid_means_lists(v, 12, 18) == want
         cm = CellMeans(12, 18)
-        assert cm(v) == want and cm(v) == want
+        assert _lists(cm(v)) == want and _lists(cm(v)) == want

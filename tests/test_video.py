@@ -145,11 +145,9 @@ def test_bad_selection(tmp_path):
 
 
 def _result(**kw):
-    cells = np.zeros((12, 18), bool)
-    cells[3, 4] = True
     base = dict(index=0, detected=True, blob=ChosenBlob(100, 50, 30, 20, 115, 60, 500, 9.0),
-                tracking=True, track_x=120.4, track_y=70.6, radius=9.0, cells=cells,
-                confidence=np.zeros((12, 18)), n_blobs=1)
+                tracking=True, track_x=120.4, track_y=70.6, radius=9.0, filled=((3, 4),),
+                confidence_rows=((0.0,) * 18,) * 12, n_blobs=1)
     base.update(kw)
     return FrameResult(**base)
 
@@ -164,8 +162,7 @@ def test_overlays_are_drawn():
     assert tuple(img[39, 52]) == (0, 200, 0)                     # cell (3, 4) outline
     none = draw_overlays(frame, _result(detected=False, blob=None, tracking=False,
                                         track_x=None, track_y=None, radius=None,
-                                        cells=np.zeros((12, 18), bool)), {"cell_w": 13,
-                                                                          "cell_h": 13})
+                                        filled=()), {"cell_w": 13, "cell_h": 13})
     assert none.sum() == 0
 
 

@@ -103,6 +103,9 @@ cdef class ChangedCells:
     cdef double risky
     cdef object prev        # the previous frame's pixels (a private copy), or None
     cdef object means       # the previous result, (rows, cols, 2) int32 array
+    cdef list cells         # the previous result as rows lists of (a, b) tuples
+    cdef list row_tuples    # ... and as one tuple per row
+    cdef object changed     # (rows, cols) uint8: 1 where the last call recomputed a cell
     cdef public long long computed, reused
 
     def __init__(self, const uint16_t[::1] table, int rows, int cols, int ch, int cw,
@@ -113,12 +116,18 @@ cdef class ChangedCells:
         self.only_exact, self.risky = only_exact, risky
         self.prev = None
         self.means = np.zeros((rows, cols, 2), dtype=np.int32)
+        self.cells = [[None] * cols for _ in range(rows)]
+        self.row_tuples = [None] * rows
+        self.changed = np.zeros((rows, cols), dtype=np.uint8)
         self.computed = 0
         self.reused = 0
 
     def __call__(self, frame):
         """The means of `frame` ((H, W, 3) uint8 BGR or (H, W) uint16 RGB565, rows
-        contiguous) as ``rows`` lists of ``cols`` [a, b] lists."""
+        contiguous) as a tuple of ``rows`` tuples of ``cols`` (a, b) int tuples.
+
+        Immutable, so that the tuples of unchanged rows and cells are the previous
+        result's own objects: a still background costs no new Python objects."""
         cdef int rows = self.rows, cols = self.cols, ch = self.ch, cw = self.cw
         cdef Py_ssize_t bpp = 3 if frame.ndim == 3 else 2
         if frame.ndim == 3 and (frame.dtype != np.uint8 or frame.shape[2] != 3):
@@ -148,6 +157,8 @@ cdef class ChangedCells:
         cdef long long computed = 0
         cdef Py_ssize_t width = cols * seg
         cdef bint row_same
+        cdef uint8_t[:, ::1] changed = self.changed
+        changed[:, :] = 0
         # Without the GIL: eval's decoding thread and the consumer run meanwhile.
         with nogil:
             for r in range(rows):
@@ -170,6 +181,7 @@ cdef class ChangedCells:
                     if same:
                         continue
                     computed += 1
+                    changed[r, c] = 1
                     for y in range(r * ch, (r + 1) * ch):
                         memcpy(&prev[y, c * seg], cur0 + y * cstride + c * seg, seg)
                     if bpp == 3:
@@ -188,7 +200,29 @@ cdef class ChangedCells:
                             m[r, c, k] = <int> q
         self.computed += computed
         self.reused += rows * cols - computed
-        return self.means.tolist()
+        return self._result(changed, m)
+
+    cdef tuple _result(self, uint8_t[:, ::1] changed, int[:, :, ::1] m):
+        """The result tuple: new (a, b) tuples for the recomputed cells, the previous
+        objects for the rest, and the previous row tuple for a row with no change."""
+        cdef Py_ssize_t r, c
+        cdef bint dirty
+        cdef list cells
+        for r in range(self.rows):
+            cells = self.cells[r]
+            dirty = self.row_tuples[r] is None
+            for c in range(self.cols):
+                if changed[r, c]:
+                    cells[c] = (m[r, c, 0], m[r, c, 1])
+                    dirty = True
+            if dirty:
+                self.row_tuples[r] = tuple(cells)
+        return tuple(self.row_tuples)
+
+    @property
+    def array(self):
+        """A copy of the last result as a (rows, cols, 2) int32 array."""
+        return self.means.copy()
 
 
 cdef inline void _cell_sums_bgr(const uint8_t* p0, Py_ssize_t stride, int ch, int cw,

@@ -386,8 +386,8 @@ def _native_means(frame: NDArray, table: NDArray[np.uint16], rows: int, cols: in
 def changed_cells_means(rows: int, cols: int, ch: int, cw: int, board: str = "nicla"):
     """A compiled per-stream means function that recomputes only changed cells
     (``balloon_cli._native.means.ChangedCells``: call it with successive frames of one
-    stream, in one thread), or None without the compiled kernel. Results equal
-    :func:`ab_grid_means_lists` of each frame."""
+    stream, in one thread), or None without the compiled kernel. It returns nested
+    (a, b) tuples equal to :func:`ab_grid_means_lists` of each frame."""
     from balloon_cli._native import native
 
     mod = native("means")
@@ -407,7 +407,8 @@ def ab_grid_means_lists(frame: NDArray, rows: int, cols: int, board: str = "nicl
         ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
         fresh = changed_cells_means(rows, cols, ch, cw, board)  # a new one computes every cell
         if fresh is not None:
-            return fresh(f)
+            fresh(f)
+            return fresh.array.tolist()
     means = ab_grid_means_bgr(f, rows, cols, board) if f.ndim == 3 else \
         ab_grid_means_rgb565(f, rows, cols, board)
     return means.tolist()

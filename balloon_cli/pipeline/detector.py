@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
-import numpy as np
 from numpy.typing import NDArray
 
 from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, blob_tuple, sensor_frame
@@ -18,8 +18,10 @@ from balloon_cli.profile import Profile
 class Measured(NamedTuple):
     """:meth:`Detector.measure` of one frame."""
 
-    #: grid_rows lists of grid_cols [a, b] cell means (ints), as the decisions read them.
-    means: list[list[list[int]]]
+    #: grid_rows rows of grid_cols (a, b) cell means (ints), as the decisions read them:
+    #: nested tuples from the compiled kernel (shared with the previous frame's where
+    #: unchanged), nested lists from the pure path.
+    means: Sequence[Sequence[Sequence[int]]]
     #: the input's (width, height) when it was resized, else None.
     resized_from: tuple[int, int] | None
 
@@ -124,12 +126,8 @@ class Detector:
         if i >= 0:
             b = blobs[i]
             chosen = ChosenBlob(b.x, b.y, b.w, b.h, b.cx, b.cy, b.pixels, float(score))
-        cells = np.zeros((p["grid_rows"], p["grid_cols"]), dtype=bool)
-        for r, c in filled:
-            cells[r, c] = True
-        cells.setflags(write=False)
-        conf = np.array(self.confidence, dtype=np.float64)
-        conf.setflags(write=False)
         return FrameResult(index=index, detected=chosen is not None, blob=chosen,
                            tracking=self.state.tracking, track_x=tx, track_y=ty, radius=radius,
-                           cells=cells, confidence=conf, n_blobs=len(blobs), resized_from=resized)
+                           filled=tuple(filled),
+                           confidence_rows=tuple(map(tuple, self.confidence)),
+                           n_blobs=len(blobs), resized_from=resized)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,13 +42,16 @@ class FrameResult:
         track_x, track_y: reported track position in pixels (None when not tracking;
             ints under ``legacy``, as the camera draws them).
         radius: uncertainty radius sqrt(P00 + P11) in pixels (None when not tracking).
-        cells: (grid_rows, grid_cols) bool array: cells confident this frame (filled
-            in the mask).
-        confidence: (grid_rows, grid_cols) float64 array: the persistent grid after
-            this frame (lock boost included).
+        filled: the (row, col) cells confident this frame (filled in the mask), in
+            raster order.
+        confidence_rows: the persistent confidence grid after this frame (lock boost
+            included), one tuple of floats per row.
         n_blobs: how many blobs ``find_blobs`` returned.
         resized_from: the input frame's (width, height) if it was resized to the
             profile's resolution, else None.
+
+    :attr:`cells` and :attr:`confidence` give the two grids as read-only arrays, built
+    on first use (most frames of a long run never need them).
     """
 
     index: int
@@ -57,10 +61,27 @@ class FrameResult:
     track_x: float | None
     track_y: float | None
     radius: float | None
-    cells: NDArray[np.bool_]
-    confidence: NDArray[np.float64]
+    filled: tuple[tuple[int, int], ...]
+    confidence_rows: tuple[tuple[float, ...], ...]
     n_blobs: int
     resized_from: tuple[int, int] | None = None
+
+    @functools.cached_property
+    def cells(self) -> NDArray[np.bool_]:
+        """(grid_rows, grid_cols) bool array: True for the :attr:`filled` cells."""
+        rows = self.confidence_rows
+        out = np.zeros((len(rows), len(rows[0]) if rows else 0), dtype=bool)
+        for r, c in self.filled:
+            out[r, c] = True
+        out.setflags(write=False)
+        return out
+
+    @functools.cached_property
+    def confidence(self) -> NDArray[np.float64]:
+        """(grid_rows, grid_cols) float64 array of :attr:`confidence_rows`."""
+        out = np.array(self.confidence_rows, dtype=np.float64)
+        out.setflags(write=False)
+        return out
 
     @property
     def track_xy(self) -> tuple[float, float] | None:
