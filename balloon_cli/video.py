@@ -120,7 +120,7 @@ class FrameSource:
         return self._iter_video()
 
     def read_ahead(self, depth: int = 8, prepare: Callable[[NDArray[np.uint8]], Any] | None = None,
-                   *, prepare_thread: bool = True
+                   *, prepare_thread: bool = True, batch: int = 1
                    ) -> Iterator[tuple[int, str | None, NDArray[np.uint8], Any]]:
         """Iterate ``(index, name, frame, prepare(frame))``, decoding up to `depth` frames
         ahead in one thread and running `prepare` up to `depth` frames ahead in another
@@ -132,7 +132,9 @@ class FrameSource:
         caller's work on earlier frames overlap (``balloon eval``). The decoder runs
         single-threaded. An error of the decoder or of `prepare` is raised here, at the
         frame it happened; leaving the loop early stops the threads and releases the
-        file. Memory: at most 2 * `depth` + 3 frames.
+        file. Frames go from one thread to the next in lists of up to `batch` (fewer
+        hand-offs, each of which wakes a thread). Memory: at most 2 * `depth` + 3 * `batch`
+        frames.
         """
         stop = threading.Event()
 
@@ -142,14 +144,16 @@ class FrameSource:
         def prepared(items: Any) -> Iterator[tuple[int, str | None, NDArray[np.uint8], Any]]:
             return ((i, n, f, prepare(f) if prepare is not None else None) for i, n, f in items)
 
-        decoded: queue.Queue[Any] = queue.Queue(maxsize=max(1, depth))
+        batch = max(1, batch)
+        slots = max(1, depth // batch)
+        decoded: queue.Queue[Any] = queue.Queue(maxsize=slots)
         if prepare is None or not prepare_thread:
             stages = [(lambda: prepared(decode()), decoded)]
         else:
-            ready: queue.Queue[Any] = queue.Queue(maxsize=max(1, depth))
+            ready: queue.Queue[Any] = queue.Queue(maxsize=slots)
             stages = [(decode, decoded), (lambda: prepared(_drain(decoded, stop)), ready)]
         last = stages[-1][1]
-        threads = [threading.Thread(target=_pump, args=(items, out, stop),
+        threads = [threading.Thread(target=_pump, args=(items, out, stop, batch),
                                     name="balloon-read-ahead", daemon=True)
                    for items, out in stages]
         for t in threads:
@@ -237,21 +241,31 @@ def _put(q: queue.Queue[Any], item: Any, stop: threading.Event) -> bool:
     return False
 
 
-def _pump(items: Callable[[], Any], out: queue.Queue[Any], stop: threading.Event) -> None:
-    """A read-ahead stage: every item of ``items()``, then the end mark, into `out`; an
-    exception goes into `out` too, to be raised by the consumer."""
+def _pump(items: Callable[[], Any], out: queue.Queue[Any], stop: threading.Event,
+          batch: int = 1) -> None:
+    """A read-ahead stage: every item of ``items()`` into `out`, in lists of up to
+    `batch`, then the end mark; an exception goes into `out` too (after the items before
+    it), to be raised by the consumer."""
+    pending: list[Any] = []
     try:
         for item in items():
-            if not _put(out, item, stop):
-                return
+            pending.append(item)
+            if len(pending) >= batch:
+                if not _put(out, pending, stop):
+                    return
+                pending = []
+        if pending and not _put(out, pending, stop):
+            return
         _put(out, _DONE, stop)
     except BaseException as exc:
+        if pending and not _put(out, pending, stop):
+            return
         _put(out, _Failure(exc), stop)
 
 
 def _drain(q: queue.Queue[Any], stop: threading.Event) -> Iterator[Any]:
-    """The items a stage put into `q`, until its end mark; raises what it failed with.
-    Ends quietly when `stop` is set."""
+    """The items a stage put into `q` (in lists), until its end mark; raises what it
+    failed with. Ends quietly when `stop` is set."""
     while True:
         try:
             item = q.get(timeout=0.1)
@@ -263,7 +277,7 @@ def _drain(q: queue.Queue[Any], stop: threading.Event) -> Iterator[Any]:
             return
         if isinstance(item, _Failure):
             raise item.exc
-        yield item
+        yield from item
 
 
 def _open_capture(path: str, threads: int | None = None) -> cv2.VideoCapture:

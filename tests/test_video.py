@@ -78,6 +78,11 @@ def test_read_ahead_yields_what_iteration_yields_plus_prepare(tmp_path, kind):
     assert [x[3] for x in src.read_ahead()] == [None] * len(plain)
     one = list(src.read_ahead(prepare=lambda f: int(f.sum()), prepare_thread=False))
     assert [(i, n, e) for i, n, _, e in one] == [(i, n, e) for i, n, _, e in ahead]
+    for batch in (3, 4, 100):  # batches that do and do not divide the frame count
+        for split in (True, False):
+            got = list(src.read_ahead(depth=4, prepare=lambda f: int(f.sum()),
+                                      prepare_thread=split, batch=batch))
+            assert [(i, n, e) for i, n, _, e in got] == [(i, n, e) for i, n, _, e in ahead]
     assert not _read_ahead_threads()
 
 
@@ -89,6 +94,12 @@ def test_read_ahead_raises_at_the_failing_frame_and_stops(tmp_path):
         for i, _, _, _ in open_source(tmp_path).read_ahead(depth=1):
             got.append(i)
     assert got == [0, 1, 2, 3]
+    assert not _read_ahead_threads()
+    got = []
+    with pytest.raises(VideoError, match="cannot decode image .*image_0004.png"):
+        for i, _, _, _ in open_source(tmp_path).read_ahead(batch=3):
+            got.append(i)
+    assert got == [0, 1, 2, 3]  # the frames before the failure, then the error
     assert not _read_ahead_threads()
 
     def boom(frame):
