@@ -1,5 +1,6 @@
 # cython: boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False, nonecheck=False
-"""Compiled twin of :func:`balloon_cli.imlib.blobs.find_blobs` (GRAYSCALE, whole-image ROI).
+"""Compiled twin of :func:`balloon_cli.imlib.blobs.find_blobs` (GRAYSCALE, whole-image ROI;
+optionally reading only a window that holds every member pixel: ``find_blobs(window=)``).
 
 Everything the pure implementation computes, in C, with the same float32 operations:
 
@@ -18,7 +19,8 @@ Everything the pure implementation computes, in C, with the same float32 operati
   rectangle of the 20 corners and the ``py_image.c`` method formulas.
 
 Every float operation is a C ``float`` operation (one rounding each; the build disables
-contraction), with ``fmaf`` exactly where :mod:`balloon_cli.imlib.blobs` fuses. ``cosf`` /
+contraction), with ``fmaf`` exactly where :mod:`balloon_cli.imlib.blobs` fuses (in the
+flood's corner loop as an exact double multiply-add, see ``span_z``). ``cosf`` /
 ``sinf`` / ``sqrtf`` are, as there, the double functions of the float argument rounded
 to float32. The pure module stays the reference; the parity tests compare field by field.
 """
@@ -82,17 +84,21 @@ cdef extern from *:
         return x;
     }
 
-    /* st[i] = 1 if lo <= img[i] <= hi (0 if invert), else 0 (1 if invert), for an h x w image.
-       first[y] / last[y]: the first / last column of row y in state 1 (first > last if none). */
-    static void bn_states(const uint8_t *img, uint8_t *st, int h, int w, long long lo, long long hi, int invert,
-                          int *first, int *last) {
+    /* For an h x w block of the image (rows img_stride apart) and of the state buffer (rows
+       st_stride apart): st = 1 if lo <= img <= hi (0 if invert), else 0 (1 if invert).
+       first[y] / last[y]: the first / last column of block row y in state 1 (first > last if none). */
+    static void bn_states(const uint8_t *img, size_t img_stride, uint8_t *st, size_t st_stride, int h, int w,
+                          long long lo, long long hi, int invert, int *first, int *last) {
         uint8_t inv = invert ? 1 : 0;
         int x, y;
         if (lo < 0) lo = 0;
         if (hi > 255) hi = 255;
         if (lo > hi) {  /* nothing in range */
-            memset(st, inv, (size_t)h * (size_t)w);
-            for (y = 0; y < h; y++) { first[y] = inv ? 0 : w; last[y] = inv ? w - 1 : -1; }
+            for (y = 0; y < h; y++) {
+                memset(st + (size_t)y * st_stride, inv, (size_t)w);
+                first[y] = inv ? 0 : w;
+                last[y] = inv ? w - 1 : -1;
+            }
             return;
         }
         uint8_t l8 = (uint8_t)lo, span = (uint8_t)(hi - lo);
@@ -101,8 +107,8 @@ cdef extern from *:
         __m128i vone = _mm_set1_epi8(1), vinv = _mm_set1_epi8((char)inv);
     #endif
         for (y = 0; y < h; y++) {
-            const uint8_t *src = img + (size_t)y * w;
-            uint8_t *dst = st + (size_t)y * w;
+            const uint8_t *src = img + (size_t)y * img_stride;
+            uint8_t *dst = st + (size_t)y * st_stride;
             int any = 0;
             x = 0;
     #if defined(__SSE2__)
@@ -210,8 +216,8 @@ cdef extern from *:
         return -1;
     }
     """
-    void bn_states(const uint8_t* img, uint8_t* st, int h, int w, long long lo, long long hi, int invert,
-                   int* first, int* last) nogil
+    void bn_states(const uint8_t* img, size_t img_stride, uint8_t* st, size_t st_stride, int h, int w,
+                   long long lo, long long hi, int invert, int* first, int* last) nogil
     int bn_next_seed(const uint8_t* s, int x, int w, int xs) nogil
     int bn_right(const uint8_t* s, int x, int last) nogil
     int bn_left(const uint8_t* s, int x) nogil
@@ -357,6 +363,24 @@ cdef inline float corner_z(int x, int y, int i) noexcept nogil:
     return fmaf(<float>x, COS_T[i], ys)
 
 
+#: Below this, a pixel coordinate makes :func:`span_z`'s double sum exact.
+cdef int EXACT_Z_LIMIT = 1 << 24
+
+
+cdef inline float span_z(int x, float ysin, int i, bint exact) noexcept nogil:
+    """``fmaf(float(x), cos_table[i], ysin)`` with ``ysin = float(y * sin_table[i])``, the
+    flood's hot corner value, for 0 <= x, y < 2**24.
+
+    With ``exact`` (the image is below EXACT_Z_LIMIT) it is one double multiply-add,
+    rounded once to float: the table's non-zero entries are >= 0.309 > 2**-2 in
+    magnitude, so x * cos and ysin are multiples of 2**-25, and both are below 2**25:
+    the exact sum has at most 50 significant bits and the double sum is exact. One
+    rounding of the exact value is what fmaf returns. Otherwise, fmaf."""
+    if exact:
+        return <float>((<double>x) * (<double>COS_T[i]) + <double>ysin)
+    return fmaf(<float>x, COS_T[i], ysin)
+
+
 cdef inline void rotate_trunc(int x, int y, float c, float s, int cx, int cy, int* ox, int* oy) noexcept nogil:
     """``point_rotate`` with cosf/sinf given: rotate about (cx, cy), truncate."""
     cdef float px = <float>(x - cx)
@@ -433,9 +457,16 @@ cdef struct Fill:
 
 
 cdef struct Ctx:
-    uint8_t* st  # pixel states (see bn_states): 0 not a member, 1 to fill, 2 filled
-    int w
+    # Pixel states (see bn_states: 0 not a member, 1 to fill, 2 filled) of the scan window
+    # with a frame of 0s around it: image pixel (x, y) is st[(y - oy) * stride + x - ox],
+    # for ox <= x <= ox + stride - 1 and oy <= y <= oy + (window height + 1).
+    uint8_t* st
+    int ox  # the window's x0 - 1
+    int oy  # the window's y0 - 1
+    int stride  # the window's width + 2
+    int w  # the image's width and height (the initial corners, the top and bottom rows)
     int h
+    bint exact_z  # both below EXACT_Z_LIMIT (see span_z)
     Frame* stack
     Py_ssize_t cap
 
@@ -458,11 +489,20 @@ cdef int push(Ctx* c, Py_ssize_t sp, int y, int left, int right, int top_left, i
     return 0
 
 
+cdef inline uint8_t* state_row(Ctx* c, int y) noexcept nogil:
+    """Row y of the state buffer, indexed by x - c.ox."""
+    return c.st + <Py_ssize_t>(y - c.oy) * c.stride
+
+
 cdef int flood(Ctx* c, int x, int y, Fill* f) noexcept nogil:
-    """Fill the component of seed (x, y) (state 1); returns -1 when out of memory."""
+    """Fill the component of seed (x, y) (state 1); returns -1 when out of memory.
+
+    Image coordinates throughout; the state buffer is read at x - ox (the window's frame
+    of 0s stops every span and scan where the whole image's non-members would)."""
     cdef int W = c.w
     cdef int H = c.h
-    cdef uint8_t* st = c.st
+    cdef int ox = c.ox
+    cdef int xlast = c.ox + c.stride - 2  # the window's last column
     cdef uint8_t* srow
     cdef int left, right, top_left, bot_left, i, k, xs, avg
     cdef int64_t cnt, s1, perim = 0, ll, rr, yy
@@ -493,10 +533,10 @@ cdef int flood(Ctx* c, int x, int y, Fill* f) noexcept nogil:
 
     while True:
         # A new span through (x, y): the unfilled members left and right of it.
-        srow = st + <Py_ssize_t>y * W
-        left = bn_left(srow, x)
-        right = bn_right(srow, x, W - 1)
-        memset(srow + left, 2, right - left + 1)
+        srow = state_row(c, y)
+        left = bn_left(srow, x - ox) + ox
+        right = bn_right(srow, x - ox, xlast - ox) + ox
+        memset(srow + (left - ox), 2, right - left + 1)
         if left < f.x1:
             f.x1 = left
         if right > f.x2:
@@ -523,7 +563,7 @@ cdef int flood(Ctx* c, int x, int y, Fill* f) noexcept nogil:
             ysin[k] = fy * SIN_T[k]
         for k in range(NC):
             xs = left if SEL_T[k] == 0 else (avg if SEL_T[k] == 1 else right)
-            z = fmaf(<float>xs, COS_T[k], ysin[k])
+            z = span_z(xs, ysin[k], k, c.exact_z)
             if z < acc[k]:
                 acc[k] = z
                 f.crx[k] = xs
@@ -540,8 +580,9 @@ cdef int flood(Ctx* c, int x, int y, Fill* f) noexcept nogil:
         # Scan the rows above and below (again after every child, from where it stopped).
         while True:
             if y > 0:
-                i = bn_scan(st + <Py_ssize_t>(y - 1) * W, top_left, left, right, &perim)
+                i = bn_scan(state_row(c, y - 1), top_left - ox, left - ox, right - ox, &perim)
                 if i >= 0:
+                    i += ox
                     if push(c, sp, y, left, right, i + 1, bot_left) < 0:
                         return -1
                     sp += 1
@@ -551,8 +592,9 @@ cdef int flood(Ctx* c, int x, int y, Fill* f) noexcept nogil:
             else:
                 perim += right - left + 1
             if y < H - 1:
-                i = bn_scan(st + <Py_ssize_t>(y + 1) * W, bot_left, left, right, &perim)
+                i = bn_scan(state_row(c, y + 1), bot_left - ox, left - ox, right - ox, &perim)
                 if i >= 0:
+                    i += ox
                     if push(c, sp, y, left, right, top_left, i + 1) < 0:
                         return -1
                     sp += 1
@@ -705,31 +747,55 @@ cdef Py_ssize_t merge_all(Raw* blobs, Py_ssize_t n, int64_t margin, Py_ssize_t* 
 
 
 cdef int64_t min_area_rect(const int* X, const int* Y, int* mx, int* my) noexcept nogil:
-    """``point_min_area_rectangle`` of the 20 corners -> 4 points in mx/my."""
-    cdef float c[NC]
-    cdef float s[NC]
-    cdef float cb[NC]
-    cdef float sb[NC]
-    cdef float r
-    cdef int i, j, rx, ry, minx, maxx, miny, maxy, bi = 0
+    """``point_min_area_rectangle`` of the 20 corners -> 4 points in mx/my.
+
+    The corners of a blob repeat a lot (a box has four), and repeats change nothing, so
+    they are skipped: a candidate's box is the min / max of the rotated points (the
+    pivot's own corner excepted, as the firmware skips it: a repeat of the pivot's point
+    does count), where a repeated point adds nothing; and a candidate depends only on
+    its point and its edge's (dx, dy), so one equal to an earlier candidate has the same
+    area and cannot be the first minimum.
+    """
+    cdef int ux[NC]
+    cdef int uy[NC]
+    cdef int un[NC]  # the distinct corners and how often each occurs
+    cdef int nu = 0, i, j, t, rx, ry, minx, maxx, miny, maxy, bi = 0, dx, dy
     cdef int bx0 = 0, bx1 = 0, by0 = 0, by1 = 0
+    cdef float r, c, s, br = 0
     cdef int64_t area, best = 0
+    cdef bint seen
+    for j in range(NC):
+        for t in range(nu):
+            if ux[t] == X[j] and uy[t] == Y[j]:
+                un[t] += 1
+                break
+        else:
+            ux[nu] = X[j]
+            uy[nu] = Y[j]
+            un[nu] = 1
+            nu += 1
     for i in range(NC):
         j = i + 1 if i + 1 < NC else 0
-        r = -fast_atan2f(<float>(Y[j] - Y[i]), <float>(X[j] - X[i]))
-        c[i] = cosf_(r)
-        s[i] = sinf_(r)
-        cb[i] = cosf_(-r)
-        sb[i] = sinf_(-r)
-    for i in range(NC):
+        dx = X[j] - X[i]
+        dy = Y[j] - Y[i]
+        seen = False
+        for t in range(i):
+            if X[t] == X[i] and Y[t] == Y[i] and X[t + 1] - X[t] == dx and Y[t + 1] - Y[t] == dy:
+                seen = True
+                break
+        if seen:
+            continue
+        r = -fast_atan2f(<float>dy, <float>dx)
+        c = cosf_(r)
+        s = sinf_(r)
         minx = X[i]
         maxx = X[i]
         miny = Y[i]
         maxy = Y[i]
-        for j in range(NC):
-            if j == i:
-                continue
-            rotate_trunc(X[j], Y[j], c[i], s[i], X[i], Y[i], &rx, &ry)
+        for t in range(nu):
+            if ux[t] == X[i] and uy[t] == Y[i] and un[t] == 1:
+                continue  # the pivot's own corner
+            rotate_trunc(ux[t], uy[t], c, s, X[i], Y[i], &rx, &ry)
             if rx < minx:
                 minx = rx
             if rx > maxx:
@@ -742,14 +808,17 @@ cdef int64_t min_area_rect(const int* X, const int* Y, int* mx, int* my) noexcep
         if i == 0 or area < best:  # the first minimum
             best = area
             bi = i
+            br = r
             bx0 = minx
             bx1 = maxx
             by0 = miny
             by1 = maxy
-    rotate_trunc(bx0, by0, cb[bi], sb[bi], X[bi], Y[bi], &mx[0], &my[0])
-    rotate_trunc(bx1, by0, cb[bi], sb[bi], X[bi], Y[bi], &mx[1], &my[1])
-    rotate_trunc(bx1, by1, cb[bi], sb[bi], X[bi], Y[bi], &mx[2], &my[2])
-    rotate_trunc(bx0, by1, cb[bi], sb[bi], X[bi], Y[bi], &mx[3], &my[3])
+    c = cosf_(-br)
+    s = sinf_(-br)
+    rotate_trunc(bx0, by0, c, s, X[bi], Y[bi], &mx[0], &my[0])
+    rotate_trunc(bx1, by0, c, s, X[bi], Y[bi], &mx[1], &my[1])
+    rotate_trunc(bx1, by1, c, s, X[bi], Y[bi], &mx[2], &my[2])
+    rotate_trunc(bx0, by1, c, s, X[bi], Y[bi], &mx[3], &my[3])
     return best
 
 
@@ -868,7 +937,8 @@ cdef long long clamp(object v, long long bound) except? -1:
 
 def find_blobs(const uint8_t[:, ::1] mask, object pixels_threshold, object area_threshold,
                bint merge, object margin, object x_stride, object y_stride,
-               object lo, object hi, bint invert, int need, object blob_cls, bint plain=False):
+               object lo, object hi, bint invert, int need, object blob_cls, bint plain=False,
+               object window=None):
     """Blobs of ``mask`` as ``blob_cls`` objects (fields in :data:`FIELDS` order), firmware order.
 
     Arguments as :func:`balloon_cli.imlib.blobs.find_blobs` (threshold = inclusive
@@ -877,6 +947,14 @@ def find_blobs(const uint8_t[:, ::1] mask, object pixels_threshold, object area_
     floats, empty corner tuples). ``plain=True`` promises that ``blob_cls`` is a
     dataclass with exactly :data:`FIELDS`, an instance ``__dict__`` and no
     ``__post_init__``: its objects are then built without calling ``__init__``.
+
+    ``window=(x0, y0, x1, y1)`` (clipped to the image; default the whole image) promises
+    that every member pixel has x0 <= x < x1 and y0 <= y < y1: only that block of the
+    mask is read, the rest counts as non-members. The results are those of the whole
+    image (then the promise holds): the fill never leaves a component's pixels and the
+    non-members next to them, which the window and its frame of 0s hold; what depends
+    on the image's size (the initial corners, the perimeter of spans on the top and
+    bottom rows) still uses the whole image's; the seeds are the same grid points.
     """
     cdef int H = <int>mask.shape[0]
     cdef int W = <int>mask.shape[1]
@@ -893,8 +971,18 @@ def find_blobs(const uint8_t[:, ::1] mask, object pixels_threshold, object area_
         return []
     if c_xs < 1 or c_ys < 1:
         raise ValueError("x_stride and y_stride must be >= 1")
+    cdef int x0 = 0, y0 = 0, x1 = W, y1 = H
+    if window is not None:
+        x0 = <int>min(max(window[0], 0), W)
+        y0 = <int>min(max(window[1], 0), H)
+        x1 = <int>min(max(window[2], 0), W)
+        y1 = <int>min(max(window[3], 0), H)
+        if x1 <= x0 or y1 <= y0:
+            return []
+    cdef int ww = x1 - x0, wh = y1 - y0
     cdef Ctx c
-    cdef int x, y, xs, ys
+    cdef int x, y, xs, ys, r
+    cdef int64_t seed_row
     cdef Py_ssize_t nb = 0, cap_b = 16, nout, i
     cdef Raw* blobs = NULL
     cdef Raw* grown
@@ -909,32 +997,48 @@ def find_blobs(const uint8_t[:, ::1] mask, object pixels_threshold, object area_
     ys = <int>c_ys
     c.w = W
     c.h = H
+    c.exact_z = W < EXACT_Z_LIMIT and H < EXACT_Z_LIMIT
+    c.ox = x0 - 1
+    c.oy = y0 - 1
+    c.stride = ww + 2
     c.cap = 256
-    c.st = <uint8_t*>malloc(<size_t>H * <size_t>W)
+    c.st = <uint8_t*>malloc(<size_t>(wh + 2) * <size_t>c.stride)
     c.stack = <Frame*>malloc(c.cap * sizeof(Frame))
     blobs = <Raw*>malloc(cap_b * sizeof(Raw))
-    first = <int*>malloc(2 * <size_t>H * sizeof(int))
-    last = first + H
+    first = <int*>malloc(2 * <size_t>wh * sizeof(int))  # per window row, image columns
+    last = first + wh
     try:
         if c.st == NULL or c.stack == NULL or blobs == NULL or first == NULL:
             raise MemoryError()
         with nogil:
-            bn_states(&mask[0, 0], c.st, H, W, c_lo, c_hi, invert, first, last)
-            y = 0
-            while y < H and err == 0:
-                if first[y] > last[y]:  # no member in this row
-                    if H - y <= ys:
+            # The frame of 0s (non-members) around the window, then its states.
+            memset(c.st, 0, c.stride)
+            memset(c.st + <Py_ssize_t>(wh + 1) * c.stride, 0, c.stride)
+            for r in range(1, wh + 1):
+                c.st[<Py_ssize_t>r * c.stride] = 0
+                c.st[<Py_ssize_t>r * c.stride + ww + 1] = 0
+            bn_states(&mask[y0, x0], <size_t>mask.strides[0], c.st + c.stride + 1, <size_t>c.stride,
+                      wh, ww, c_lo, c_hi, invert, first, last)
+            for r in range(wh):
+                first[r] += x0
+                last[r] += x0
+            seed_row = ((<int64_t>y0 + ys - 1) // ys) * ys  # the first seed row in the window
+            y = <int>seed_row if seed_row < y1 else y1
+            while y < y1 and err == 0:
+                if first[y - y0] > last[y - y0]:  # no member in this row
+                    if y1 - y <= ys:
                         break
                     y += ys
                     continue
-                srow = c.st + <Py_ssize_t>y * W
+                srow = state_row(&c, y)
                 x = y % xs
-                if x < first[y]:  # the first seed at or after the row's first member
-                    x += ((first[y] - x + xs - 1) // xs) * xs
+                if x < first[y - y0]:  # the first seed at or after the row's first member
+                    x += ((first[y - y0] - x + xs - 1) // xs) * xs
                 while True:
-                    x = bn_next_seed(srow, x, last[y] + 1, xs)
+                    x = bn_next_seed(srow, x - c.ox, last[y - y0] + 1 - c.ox, xs)
                     if x < 0:
                         break
+                    x += c.ox
                     if flood(&c, x, y, &f) < 0:
                         err = 1
                         break
@@ -949,7 +1053,7 @@ def find_blobs(const uint8_t[:, ::1] mask, object pixels_threshold, object area_
                         to_raw(&f, &blobs[nb])
                         nb += 1
                     # the seed is filled now: bn_next_seed moves on from it
-                if H - y <= ys:
+                if y1 - y <= ys:
                     break
                 y += ys
         if err:

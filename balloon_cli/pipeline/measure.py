@@ -16,8 +16,9 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
-from balloon_cli.imlib.blobs import Blob, find_blobs
+from balloon_cli.imlib.blobs import Blob, _at_least, _plain_blob, find_blobs
 from balloon_cli.imlib.morph import fill_rect
 from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
 
@@ -129,8 +130,9 @@ class CellMeans:
                                                  w // self.cols, self.board)
         return self._local.fn
 
-    def __call__(self, frame: NDArray[Any]) -> list[list[list[int]]]:
-        """(rows) lists of (cols) [a, b] means (integers), as the portable code reads them.
+    def __call__(self, frame: NDArray[Any]) -> Sequence[Sequence[Sequence[int]]]:
+        """(rows) rows of (cols) (a, b) means (integers), as the portable code reads them:
+        nested tuples from the compiled kernel, nested lists from the pure path.
 
         Args:
             frame: (H, W) uint16 RGB565, or (H, W, 3) uint8 BGR (truncated to RGB565 first,
@@ -147,39 +149,110 @@ class MaskBlobs:
 
     The mask, and so its blobs, depends only on which cells were filled (and the fixed
     parameters), so results are kept for the last `size` distinct cell patterns: a still
-    or slowly moving scene repeats them often. Results are immutable Blob tuples.
+    or slowly moving scene repeats them often. Results are immutable Blob tuples (and
+    their :func:`blob_tuple` forms, :meth:`blobs_and_tuples`).
+
+    With both compiled kernels (``cellmask`` and ``blobs_native``, looked up once here)
+    a pattern costs two direct calls: ``cell_mask`` draws and closes/opens only around
+    the cells, into this thread's reused frame buffer, and returns the box holding every
+    set pixel; ``find_blobs`` then reads only that box. The results are those of
+    :func:`build_mask` and :func:`mask_blobs` (tests/pipeline/test_measure.py): the same
+    mask (see ``cellmask.pyx``), and the same blobs (``find_blobs(window=)`` promises
+    it when every member is inside the window; nothing outside it is read, so the
+    buffer's stale pixels there do not matter). Without them, those two functions run.
     """
 
     def __init__(self, params: dict[str, Any], size: int = 512) -> None:
         self.params = params
         self.size = size
-        self._memo: OrderedDict[tuple, list[Blob]] = OrderedDict()
+        self._memo: OrderedDict[tuple, tuple[list[Blob], list[BlobTuple]]] = OrderedDict()
+        self._local = threading.local()
+        cellmask, blobs = _native("cellmask"), _native("blobs_native")
+        self._cellmask = self._find_blobs = None
+        if cellmask is not None and blobs is not None:
+            p = params
+            self._cellmask = cellmask.cell_mask
+            self._find_blobs = blobs.find_blobs
+            self._mask_args = (p["cell_w"], p["cell_h"], p["width"], p["height"], p["close"], p["open"])
+            # mask_blobs' find_blobs call as the public wrapper hands it to the kernel:
+            # default strides (2, 1), threshold (127, 255), not inverted, every field.
+            self._blob_args = (_at_least(p["pixels_threshold"]), _at_least(p["area_threshold"]),
+                               bool(p["merge"]), int(p["margin"]), 2, 1, 127, 255, False,
+                               blobs.NEED_ALL, Blob, _plain_blob(blobs))
+
+    def __getstate__(self) -> dict[str, Any]:  # picklable (process pools): no kernels, no buffers
+        return {"params": self.params, "size": self.size}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(state["params"], state["size"])  # type: ignore[misc]
 
     def __call__(self, filled: Sequence[tuple[int, int]]) -> list[Blob]:
-        key = tuple(map(tuple, filled))
-        blobs = self._memo.get(key)
-        if blobs is None:
-            blobs = mask_blobs(build_mask(filled, self.params), self.params)
-            self._memo[key] = blobs
-            if len(self._memo) > self.size:
-                self._memo.popitem(last=False)
-        else:
+        return list(self._lookup(filled)[0])
+
+    def blobs_and_tuples(self, filled: Sequence[tuple[int, int]]
+                         ) -> tuple[list[Blob], list[BlobTuple]]:
+        """(the blobs, their :func:`blob_tuple` forms): new lists, memoised contents."""
+        blobs, tuples = self._lookup(filled)
+        return list(blobs), list(tuples)
+
+    def _lookup(self, filled: Sequence[tuple[int, int]]) -> tuple[list[Blob], list[BlobTuple]]:
+        try:
+            key: tuple = tuple(filled)
+            hit = self._memo.get(key)
+        except TypeError:  # cells given as lists
+            key = tuple(map(tuple, filled))
+            hit = self._memo.get(key)
+        if hit is not None:
             self._memo.move_to_end(key)
-        return list(blobs)
+            return hit
+        blobs = self._blobs(filled)
+        hit = (blobs, [blob_tuple(b) for b in blobs])
+        self._memo[key] = hit
+        if len(self._memo) > self.size:
+            self._memo.popitem(last=False)
+        return hit
+
+    def _blobs(self, filled: Sequence[tuple[int, int]]) -> list[Blob]:
+        if self._cellmask is None:
+            return mask_blobs(build_mask(filled, self.params), self.params)
+        if not filled:
+            return []
+        buf = getattr(self._local, "buf", None)
+        if buf is None:
+            buf = self._local.buf = np.zeros((self.params["height"], self.params["width"]), np.uint8)
+        _, window = self._cellmask(filled, *self._mask_args, buf)
+        return self._find_blobs(buf, *self._blob_args, window)
 
 
 def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any]) -> NDArray[np.uint8]:
     """The GRAYSCALE mask of a frame: cleared, filled cells drawn at 255, then
     ``binary([(127, 255)])``, ``close(k)``, ``open(k)``.
 
-    The morphology runs only on the filled cells' bounding box grown by
-    ``2 * max(close, open) + 1`` pixels (clipped to the frame), and the rest stays 0. That
-    is exact: close and open of a set never leave its bounding box, and pixels within k
-    of the crop's edge are at least k + 1 from every set pixel, so the cut-off window
-    cannot change them (tests/pipeline/test_measure.py compares with the whole frame).
+    The compiled ``cellmask`` kernel when it is built (``cellmask.pyx`` says why it is
+    exact), else :func:`_build_mask_cv2`; both equal the firmware's morphology of the
+    whole frame (tests/pipeline/test_measure.py).
 
     Returns:
         (height, width) uint8 0/255 mask.
+    """
+    kernel = _native("cellmask")
+    if kernel is None:
+        return _build_mask_cv2(filled, params)
+    return kernel.cell_mask(filled, params["cell_w"], params["cell_h"], params["width"],
+                            params["height"], params["close"], params["open"])[0]
+
+
+def _build_mask_cv2(filled: Sequence[tuple[int, int]], params: dict[str, Any],
+                    grow: int | None = None) -> NDArray[np.uint8]:
+    """:func:`build_mask` with numpy and two ``cv2.morphologyEx``.
+
+    The morphology runs only on the filled cells' bounding box grown by ``grow`` =
+    ``2 * max(close, open) + 1`` pixels (clipped to the frame), and the rest stays 0.
+    That is exact: close and open of a set leave its bounding box only towards the
+    frame's border (where the crop is clipped), within k; pixels within k of the crop's
+    edge elsewhere are at least k + 1 from every set pixel, so the cut-off window
+    cannot change them (the tests compare with the whole frame, and show that a
+    smaller `grow` is wrong).
     """
     h, w = params["height"], params["width"]
     mask = np.zeros((h, w), dtype=np.uint8)
@@ -189,7 +262,8 @@ def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any]) -> NDA
     kc, ko = params["close"], params["open"]
     rows = [rc[0] for rc in filled]
     cols = [rc[1] for rc in filled]
-    grow = 2 * max(kc, ko, 0) + 1
+    if grow is None:
+        grow = 2 * max(kc, ko, 0) + 1
     y0, y1 = max(0, min(rows) * ch - grow), min(h, (max(rows) + 1) * ch + grow)
     x0, x1 = max(0, min(cols) * cw - grow), min(w, (max(cols) + 1) * cw + grow)
     sub = mask[y0:y1, x0:x1]

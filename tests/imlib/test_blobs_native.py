@@ -344,3 +344,96 @@ def test_fields_placeholders_equal_pure() -> None:
     for fields in FIELD_SETS:
         assert _diff(find_blobs(mask, 1, 1, merge=True, margin=20, fields=fields),
                      blobs_mod._find_blobs_py(mask, 1, 1, merge=True, margin=20, fields=fields)) == []
+
+
+# --------------------------------------------------------------------------- scan window
+
+
+def _kernel_call(mask: np.ndarray, window: Any = None, **params: Any) -> list[Blob]:
+    """KERNEL.find_blobs as the public wrapper calls it (every field), with `window`."""
+    p = {"pixels_threshold": 10, "area_threshold": 10, "merge": False, "margin": 0, "x_stride": 2,
+         "y_stride": 1, "threshold": (127, 255), "invert": False, **params}
+    lo, hi = p["threshold"]
+    return KERNEL.find_blobs(np.ascontiguousarray(mask), blobs_mod._at_least(p["pixels_threshold"]),
+                             blobs_mod._at_least(p["area_threshold"]), bool(p["merge"]), int(p["margin"]),
+                             int(p["x_stride"]), int(p["y_stride"]), int(lo), int(hi), bool(p["invert"]),
+                             KERNEL.NEED_ALL, Blob, blobs_mod._plain_blob(KERNEL), window)
+
+
+def _members(mask: np.ndarray, threshold: tuple[int, int], invert: bool) -> np.ndarray:
+    lo, hi = max(int(threshold[0]), 0), min(int(threshold[1]), 255)
+    member = (mask >= lo) & (mask <= hi) if lo <= hi else np.zeros(mask.shape, bool)
+    return ~member if invert else member
+
+
+def _windows(rng: np.random.Generator, member: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Windows holding every member: the tight box, random boxes around it (clipped or
+    reaching past the image), the whole image."""
+    h, w = member.shape
+    ys, xs = np.nonzero(member)
+    tight = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1) if len(xs) else (0, 0, 0, 0)
+    grown = [(tight[0] - int(rng.integers(0, 4)), tight[1] - int(rng.integers(0, 4)),
+              tight[2] + int(rng.integers(0, 4)), tight[3] + int(rng.integers(0, 4))) for _ in range(2)]
+    return [tight, *grown, (0, 0, w, h), (-10**6, -5, w + 10**9, h + 1)]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_windowed_scan_equals_the_whole_image(kind: str) -> None:
+    """find_blobs(window=) of any window holding every member pixel gives the whole image's
+    blobs, field by field, which are the pure path's."""
+    rng = np.random.default_rng(777 + KINDS.index(kind))
+    blobs_seen = 0
+    for _ in range(40):
+        mask = _cell_mask(rng) if kind == "cells" else _random_mask(rng, kind)
+        params = _random_params(rng)
+        if kind in ("lines", "pixels"):
+            params.update(pixels_threshold=min(params["pixels_threshold"], 2), area_threshold=1)
+        whole = find_blobs(mask, **params)
+        assert _diff(whole, blobs_mod._find_blobs_py(mask, **params)) == [], params
+        for window in _windows(rng, _members(mask, params["threshold"], params["invert"])):
+            assert _diff(_kernel_call(mask, window, **params), whole) == [], (kind, window, params)
+        blobs_seen += len(whole)
+    assert blobs_seen > 10
+
+
+def test_windowed_scan_reads_nothing_outside_the_window() -> None:
+    """Pixels outside the window count as non-members whatever they are: the result is the
+    one of the mask cleared outside it (so a stale buffer there does no harm)."""
+    rng = np.random.default_rng(5)
+    for _ in range(60):
+        mask = _cell_mask(rng)
+        h, w = mask.shape
+        x0, x1 = sorted(int(v) for v in rng.integers(0, w + 1, 2))
+        y0, y1 = sorted(int(v) for v in rng.integers(0, h + 1, 2))
+        inside = np.zeros_like(mask)
+        inside[y0:y1, x0:x1] = mask[y0:y1, x0:x1]
+        noisy = np.where(rng.random(mask.shape) < 0.5, 255, 0).astype(np.uint8)
+        noisy[y0:y1, x0:x1] = mask[y0:y1, x0:x1]
+        want = find_blobs(inside, 1, 1, merge=True)
+        assert _diff(_kernel_call(noisy, (x0, y0, x1, y1), pixels_threshold=1, area_threshold=1, merge=True),
+                     want) == []
+
+
+def test_windowed_scan_edges() -> None:
+    """Windows on the image's border (the top row's perimeter, the clamped initial corners),
+    one-pixel and empty windows, blobs touching the window's edge, every stride."""
+    mask = np.zeros((30, 40), np.uint8)
+    fill_rect(mask, 0, 0, 7, 5)        # the top-left corner of the image
+    fill_rect(mask, 33, 22, 7, 8)      # the bottom-right corner
+    fill_rect(mask, 15, 10, 1, 1)      # a single pixel
+    fill_rect(mask, 18, 12, 9, 4)
+    mask[12:16, 20] = 0                # a notch: several spans per row
+    for xs, ys in [(1, 1), (2, 1), (3, 2), (5, 3)]:
+        params = {"pixels_threshold": 1, "area_threshold": 1, "x_stride": xs, "y_stride": ys}
+        whole = find_blobs(mask, **params)
+        assert _diff(whole, blobs_mod._find_blobs_py(mask, **params)) == []
+        for window in [(0, 0, 40, 30), (0, 0, 41, 31), (-1, -1, 40, 30)]:
+            assert _diff(_kernel_call(mask, window, **params), whole) == []
+        for x0, y0, x1, y1 in [(15, 10, 27, 16), (15, 10, 16, 11), (0, 0, 7, 5), (33, 22, 40, 30)]:
+            part = np.zeros_like(mask)  # the blobs inside the window, touching its edges
+            part[y0:y1, x0:x1] = mask[y0:y1, x0:x1]
+            assert _diff(_kernel_call(mask, (x0, y0, x1, y1), **params), find_blobs(part, **params)) == []
+    for empty in [(0, 0, 0, 0), (5, 5, 5, 9), (7, 3, 2, 9), (50, 50, 60, 60), (-9, -9, 0, 30)]:
+        assert _kernel_call(mask, empty, pixels_threshold=1, area_threshold=1) == []
+    with pytest.raises(ValueError, match="stride"):
+        KERNEL.find_blobs(mask, 1, 1, False, 0, 0, 1, 127, 255, False, KERNEL.NEED_ALL, Blob, False, (0, 0, 0, 0))

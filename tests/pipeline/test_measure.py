@@ -2,18 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+import struct
+
 import numpy as np
 import pytest
 
+from balloon_cli._native import native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.lab import bgr888_to_rgb565, rgb565_to_lab
 from balloon_cli.imlib.morph import close, open_
 from balloon_cli.imlib.stats import grid_means
-from balloon_cli.pipeline.measure import (CellMeans, bgr_to_rgb565, build_mask, morph_close,
+from balloon_cli.pipeline.measure import (CellMeans, MaskBlobs, _build_mask_cv2, bgr_to_rgb565,
+                                          blob_tuple, build_mask, mask_blobs, morph_close,
                                           morph_open, to_rgb565)
 from balloon_cli.pipeline import params_from_profile
 
 from .conftest import make_profile
+
+needs_cellmask = pytest.mark.skipif(
+    native("cellmask") is None,
+    reason="balloon_cli._native.cellmask is not built, is stale, or BALLOON_NATIVE=0")
 
 
 def test_rgb565_truncation_equals_imlib():
@@ -61,11 +71,39 @@ def test_build_mask_fills_cells():
     assert mask.sum() == 255 * 13 * 13 * 3
 
 
+def _firmware_mask(filled, w, h, cw, ch, k_close, k_open):
+    """The firmware's mask, on the whole frame: draw_rectangle(fill=True), close, open."""
+    full = np.zeros((h, w), np.uint8)
+    for r, c in filled:
+        full[max(0, r * ch):max(0, (r + 1) * ch), max(0, c * cw):max(0, (c + 1) * cw)] = 255
+    if k_close > 0:
+        full = close(full, k_close)
+    if k_open > 0:
+        full = open_(full, k_open)
+    return full
+
+
+def _cell_mask_native(filled, params, grow=-1):
+    return native("cellmask").cell_mask(filled, params["cell_w"], params["cell_h"], params["width"],
+                                        params["height"], params["close"], params["open"],
+                                        grow=grow)[0]
+
+
+#: The two implementations of build_mask: the compiled kernel and numpy + cv2.
+MASK_PATHS = {
+    "native": pytest.param(_cell_mask_native, marks=needs_cellmask, id="native"),
+    "cv2": pytest.param(lambda filled, params, grow=None: _build_mask_cv2(
+        filled, params, None if grow is None or grow < 0 else grow), id="cv2"),
+}
+
+
+@pytest.mark.parametrize("path", MASK_PATHS.values())
 @pytest.mark.parametrize("framesize, k_close, k_open", [("HQVGA", 2, 2), ("QVGA", 2, 2),
                                                         ("QVGA", 1, 3), ("HQVGA", 4, 0),
                                                         ("HQVGA", 0, 5), ("QVGA", 8, 8)])
-def test_build_mask_equals_firmware_morphology_on_the_whole_frame(framesize, k_close, k_open):
-    """The cropped morphology of build_mask is the firmware's close/open of the full mask."""
+def test_build_mask_equals_firmware_morphology_on_the_whole_frame(path, framesize, k_close, k_open):
+    """The cropped morphology of both build_mask paths is the firmware's close/open of the
+    full mask."""
     params = {**params_from_profile(make_profile(framesize=framesize)),
               "close": k_close, "open": k_open}
     rows, cols, ch, cw = (params[k] for k in ("grid_rows", "grid_cols", "cell_h", "cell_w"))
@@ -75,15 +113,167 @@ def test_build_mask_equals_firmware_morphology_on_the_whole_frame(framesize, k_c
     patterns += [[(r, c) for r in range(rows) for c in range(cols) if rng.random() < p]
                  for p in (0.05, 0.2, 0.5, 0.8) for _ in range(4)]
     for filled in patterns:
-        full = np.zeros((params["height"], params["width"]), np.uint8)
-        for r, c in filled:
-            full[r * ch:(r + 1) * ch, c * cw:(c + 1) * cw] = 255
-        want = open_(close(full, k_close), k_open) if k_close or k_open else full
-        if k_close and not k_open:
-            want = close(full, k_close)
-        if k_open and not k_close:
-            want = open_(full, k_open)
-        np.testing.assert_array_equal(build_mask(filled, params), want, err_msg=str(filled))
+        want = _firmware_mask(filled, params["width"], params["height"], cw, ch, k_close, k_open)
+        np.testing.assert_array_equal(path(filled, params), want, err_msg=str(filled))
+    got = build_mask(patterns[-1], params)  # the dispatching function, whichever path it takes
+    assert got.shape == (params["height"], params["width"]) and got.dtype == np.uint8
+
+
+@pytest.mark.parametrize("path", MASK_PATHS.values())
+@pytest.mark.parametrize("k_close, k_open", [(2, 2), (1, 3), (3, 1), (2, 0), (0, 2)])
+def test_a_cut_crop_margin_is_caught(path, k_close, k_open):
+    """The whole-frame comparison fails when the crop's margin is too small. The least
+    exact margin: close needs kc + 1 (its dilate reaches kc beyond the cells' box, and its
+    erode must see the 0 beyond that), open 1 (its erode must see a 0 next to the box).
+    One pixel less breaks interior cells (open restores cells larger than its window, so
+    these are small); the default, 2 * max(kc, ko) + 1, is ample."""
+    params = {**params_from_profile(make_profile(framesize="QVGA")), "close": k_close, "open": k_open,
+              "cell_w": 4, "cell_h": 3}
+    w, h, cw, ch = params["width"], params["height"], params["cell_w"], params["cell_h"]
+    least = max(k_close + 1 if k_close > 0 else 0, 1 if k_open > 0 else 0)
+    patterns = [[(30, 30)], [(30, 30), (30, 31), (31, 30)], [(20, 30), (20, 32)],
+                [(40, 40), (41, 41), (50, 20)]]
+    wrong = 0
+    for filled in patterns:
+        want = _firmware_mask(filled, w, h, cw, ch, k_close, k_open)
+        np.testing.assert_array_equal(path(filled, params, least), want)  # tight, still exact
+        wrong += not np.array_equal(path(filled, params, least - 1), want)
+    assert wrong == len(patterns)
+
+
+def _cell_patterns(rng, rows, cols):
+    """Cell patterns: empty, single cells (corners, edges, inside), all, random densities,
+    clusters with gaps and diagonal touches."""
+    every = [(r, c) for r in range(rows) for c in range(cols)]
+    out = [[], every, [(0, 0)], [(rows - 1, cols - 1)], [(0, cols - 1)], [(rows - 1, 0)],
+           [(rows // 2, cols // 2)], [(0, c) for c in range(cols)], [(r, 0) for r in range(rows)]]
+    out += [[rc for rc in every if rng.random() < p] for p in (0.03, 0.1, 0.3, 0.6, 0.9)]
+    r0, c0 = int(rng.integers(0, rows)), int(rng.integers(0, cols))
+    cluster = {(r0, c0)}
+    for _ in range(12):
+        r, c = sorted(cluster)[int(rng.integers(0, len(cluster)))]
+        dr, dc = [(0, 1), (1, 0), (0, -1), (-1, 0), (1, 1), (0, 2)][int(rng.integers(0, 6))]
+        cluster.add((min(max(r + dr, 0), rows - 1), min(max(c + dc, 0), cols - 1)))
+    out.append(sorted(cluster))
+    return out
+
+
+#: (width, height, cell_w, cell_h): the profiles' grids, grids that leave an uncovered
+#: edge, cells smaller than a (2k + 1) window, one-pixel cells, cells wider than a word.
+GEOMETRIES = [(240, 160, 13, 13), (320, 240, 17, 20), (320, 240, 26, 20), (100, 70, 9, 7),
+              (131, 61, 64, 3), (200, 50, 70, 25), (23, 17, 2, 3), (7, 5, 1, 1), (150, 150, 150, 150),
+              (300, 40, 3, 40)]
+
+
+@needs_cellmask
+@pytest.mark.parametrize("w, h, cw, ch", GEOMETRIES)
+def test_cell_mask_kernel_equals_firmware_morphology(w, h, cw, ch):
+    """The kernel's mask is the firmware's on the whole frame, its window the tight box of
+    the set pixels; with `out`, the window's pixels are the same whatever `out` held."""
+    kernel = native("cellmask")
+    rng = np.random.default_rng(w * h + cw)
+    rows, cols = h // ch, w // cw
+    stale = rng.integers(0, 256, (h, w), dtype=np.uint8)
+    checked = 0
+    for k_close, k_open in [(0, 0), (1, 1), (2, 2), (3, 3), (1, 3), (3, 1), (2, 0), (0, 2), (5, 1)]:
+        for filled in _cell_patterns(rng, rows, cols):
+            want = _firmware_mask(filled, w, h, cw, ch, k_close, k_open)
+            got, window = kernel.cell_mask(filled, cw, ch, w, h, k_close, k_open)
+            np.testing.assert_array_equal(got, want, err_msg=f"{k_close, k_open} {filled}")
+            ys, xs = np.nonzero(want)
+            tight = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1) if len(xs) else (0, 0, 0, 0)
+            assert window == tight
+            buf = stale.copy()
+            same, window2 = kernel.cell_mask(filled, cw, ch, w, h, k_close, k_open, buf)
+            x0, y0, x1, y1 = window
+            assert same is buf and window2 == window
+            np.testing.assert_array_equal(buf[y0:y1, x0:x1], want[y0:y1, x0:x1])
+            checked += 1
+    assert checked > 100
+
+
+@needs_cellmask
+def test_cell_mask_kernel_arguments():
+    kernel = native("cellmask")
+    # Cells outside the frame draw nothing (as draw_rectangle clips); negative k is a no-op;
+    # a huge k covers the frame.
+    mask, window = kernel.cell_mask([(50, 50), (-3, 0)], 10, 10, 40, 30, 2, 2)
+    assert not mask.any() and window == (0, 0, 0, 0)
+    mask, window = kernel.cell_mask([(1, 1)], 10, 10, 40, 30, -1, -5)
+    assert mask.sum() == 255 * 100 and window == (10, 10, 20, 20)
+    np.testing.assert_array_equal(kernel.cell_mask([(1, 1), (2, 3)], 10, 10, 40, 30, 10**6, 0)[0],
+                                  close(kernel.cell_mask([(1, 1), (2, 3)], 10, 10, 40, 30, 0, 0)[0], 40))
+    assert kernel.cell_mask([], 10, 10, 40, 30, 2, 2)[1] == (0, 0, 0, 0)
+    assert kernel.cell_mask([[1, 1]], 10, 10, 40, 30, 0, 0)[1] == (10, 10, 20, 20)  # lists too
+    with pytest.raises(ValueError, match="expected 30x40"):
+        kernel.cell_mask([(1, 1)], 10, 10, 40, 30, 2, 2, np.zeros((30, 41), np.uint8))
+    with pytest.raises(ValueError):
+        kernel.cell_mask([(1, 1)], 10, 10, 40, 30, 2, 2, np.zeros((30, 40), np.uint16))
+
+
+def _blob_key(b):
+    """A blob's fields, floats by their bits (so that -0.0 != 0.0 and NaN == NaN)."""
+    return tuple(struct.pack(">d", v) if isinstance(v, float) else v for v in dataclasses.astuple(b))
+
+
+def _pure_mask_blobs(params, monkeypatch):
+    monkeypatch.setenv("BALLOON_NATIVE", "0")
+    try:
+        mb = MaskBlobs(params)
+        assert mb._cellmask is None
+        return mb
+    finally:
+        monkeypatch.delenv("BALLOON_NATIVE")
+
+
+VARIATIONS = [{}, {"close": 1, "open": 3}, {"close": 3, "open": 0}, {"close": 0, "open": 0},
+              {"merge": False}, {"margin": 5}, {"pixels_threshold": 1, "area_threshold": 1},
+              {"pixels_threshold": 400, "area_threshold": 900, "merge": True, "margin": 0}]
+
+
+@needs_cellmask
+@pytest.mark.parametrize("framesize", ["HQVGA", "QVGA"])
+@pytest.mark.parametrize("change", VARIATIONS, ids=[str(v) or "profile" for v in VARIATIONS])
+def test_mask_blobs_native_path_equals_the_pure_path(framesize, change, monkeypatch):
+    """MaskBlobs with both kernels (cell_mask into a reused buffer, windowed find_blobs)
+    gives the blobs and tuples of build_mask + mask_blobs on the pure path, field by field."""
+    params = {**params_from_profile(make_profile(framesize=framesize)), **change}
+    fast = MaskBlobs(params)
+    assert fast._cellmask is not None  # the kernels run
+    pure = _pure_mask_blobs(params, monkeypatch)
+    rng = np.random.default_rng(len(str(change)) + len(framesize))
+    found = 0
+    for filled in _cell_patterns(rng, params["grid_rows"], params["grid_cols"]) * 2:
+        blobs, tuples = fast.blobs_and_tuples(filled)
+        monkeypatch.setenv("BALLOON_NATIVE", "0")
+        want = pure.blobs_and_tuples(filled)
+        assert want[0] == mask_blobs(build_mask(filled, params), params)
+        monkeypatch.delenv("BALLOON_NATIVE")
+        assert [_blob_key(b) for b in blobs] == [_blob_key(b) for b in want[0]], filled
+        assert tuples == want[1] == [blob_tuple(b) for b in blobs]
+        assert fast(filled) == blobs
+        found += len(blobs)
+    assert found > 5 or change.get("pixels_threshold", 0) >= 400
+
+
+def test_mask_blobs_memo_returns_fresh_lists_and_survives_pickling():
+    params = params_from_profile(make_profile())
+    mb = MaskBlobs(params, size=2)
+    filled = [(3, 3), (3, 4), (4, 3), (4, 4)]
+    blobs, tuples = mb.blobs_and_tuples(filled)
+    assert blobs and tuples == [blob_tuple(b) for b in blobs]
+    blobs.clear()
+    tuples.append("junk")
+    again = mb.blobs_and_tuples(filled)  # a memo hit: the same contents, new lists
+    assert again[0] == mb(filled) and len(again[1]) == len(again[0])
+    assert again[0][0] is mb(filled)[0]
+    assert mb.blobs_and_tuples([list(rc) for rc in filled]) == again  # cells as lists
+    for other in ([(0, 0)], [(9, 9)], [(1, 1)]):
+        mb(other)
+    assert len(mb._memo) == 2
+    copy = pickle.loads(pickle.dumps(mb))
+    assert copy.blobs_and_tuples(filled) == again and copy.size == 2
+    assert mb.blobs_and_tuples([]) == ([], [])
 
 
 def test_to_rgb565_resizes_and_says_so():
