@@ -7,7 +7,7 @@ from typing import Any, NamedTuple
 
 from numpy.typing import NDArray
 
-from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, blob_tuple, sensor_frame
+from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, sensor_frame
 from balloon_cli.pipeline.decisions import portable_modules
 from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.kalman import KalmanState
@@ -56,11 +56,11 @@ class Detector:
 
     @property
     def compiled(self) -> bool:
-        """True when the compiled decisions, cell means and find_blobs all run."""
+        """True when the compiled decisions, cell means, cell mask and find_blobs all run."""
         from balloon_cli._native import native
 
-        return bool(self._mods.compiled and native("means") is not None
-                    and native("blobs_native") is not None)
+        return bool(self._mods.compiled and all(native(m) is not None for m in
+                                                ("means", "cellmask", "blobs_native")))
 
     def __getstate__(self) -> dict[str, Any]:  # picklable: modules are looked up again
         state = self.__dict__.copy()
@@ -118,8 +118,7 @@ class Detector:
             measured = self.measure(frame)
         means, resized = measured
         filled = self._mods.confidence.update_confidence(self.confidence, means, p)
-        blobs = self._blobs(filled)
-        tuples = [blob_tuple(b) for b in blobs]
+        blobs, tuples = self._blobs.blobs_and_tuples(filled)
         self.state, (i, score, tx, ty, radius) = self._mods.frame.decide_frame(
             self.confidence, self.state, tuples, p)
         chosen = None

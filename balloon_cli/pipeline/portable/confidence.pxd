@@ -8,7 +8,8 @@ import cython
 @cython.locals(threshold=cython.double, decay=cython.double, ma=cython.double, mb=cython.double,
                p00=cython.double, p01=cython.double, p10=cython.double, p11=cython.double,
                cols=cython.Py_ssize_t, r=cython.Py_ssize_t, c=cython.Py_ssize_t,
-               da=cython.double, db=cython.double, m=cython.double, k=cython.double,
+               a=cython.double, b=cython.double, da=cython.double, db=cython.double,
+               m=cython.double, k=cython.double, v=cython.double,
                twice=cython.bint, row=list, filled=list)
 cpdef list update_confidence(conf, means, params)
 
@@ -16,8 +17,8 @@ cpdef list update_confidence(conf, means, params)
                cols=cython.Py_ssize_t, r=cython.Py_ssize_t, c=cython.Py_ssize_t,
                a=cython.double, b=cython.double, m=cython.double, da=cython.double,
                db=cython.double, u=cython.double, v=cython.double, d=cython.double,
-               bound=cython.double, k=cython.double, ok=cython.bint, twice=cython.bint,
-               row=list, filled=list)
+               bound=cython.double, k=cython.double, v=cython.double, ok=cython.bint,
+               twice=cython.bint, row=list, filled=list)
 cpdef list update_confidence_models(conf, means, params)
 
 @cython.locals(ch=cython.Py_ssize_t, cw=cython.Py_ssize_t, total=cython.double,

@@ -52,22 +52,28 @@ def update_confidence(conf, means, params):
     (p00, p01), (p10, p11) = params["precision"]
     cols = params["grid_cols"]
     filled = []
+    # Each value is read into a local once (a, b, v), so that the host's compiled build
+    # does this arithmetic on C doubles; the operations are the same either way.
     for r in range(params["grid_rows"]):
         row = conf[r]
         mrow = means[r]
         for c in range(cols):
             ab = mrow[c]
-            da = ab[0] - ma
-            db = ab[1] - mb
+            a = ab[0]
+            b = ab[1]
+            da = a - ma
+            db = b - mb
             m = da * (p00 * da + p01 * db) + db * (p10 * da + p11 * db)
             k = 1 / (1 + 0.5 * m + 0.125 * m * m)
+            v = row[c]
             if k > threshold:
-                row[c] = min(row[c] + k, 1.0)
+                v = min(v + k, 1.0)
                 if twice:
-                    row[c] = min(row[c] + k, 1.0)
+                    v = min(v + k, 1.0)
+                row[c] = v
                 filled.append((r, c))
             else:
-                row[c] *= decay
+                row[c] = v * decay
     return filled
 
 
@@ -117,14 +123,16 @@ def update_confidence_models(conf, means, params):
                     if u * u + v * v < bound:
                         ok = False
                         break
+            v = row[c]
             if ok:
                 k = 1 / (1 + 0.5 * m + 0.125 * m * m)
-                row[c] = min(row[c] + k, 1.0)
+                v = min(v + k, 1.0)
                 if twice:
-                    row[c] = min(row[c] + k, 1.0)
+                    v = min(v + k, 1.0)
+                row[c] = v
                 filled.append((r, c))
             else:
-                row[c] *= decay
+                row[c] = v * decay
     return filled
 
 
