@@ -352,11 +352,7 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
             video = stack.enter_context(
                 AnnotatedWriter(out_path, detector.resolution_wh, src.fps or 10.0))
         t0 = time.perf_counter()
-        # Resizing (a video of another size) is heavy enough to deserve its own thread;
-        # otherwise the cell means run in the decoding thread (one hand-off less).
-        resizing = tuple(src.size_wh) != tuple(detector.resolution_wh)
-        for index, name, frame, measured in src.read_ahead(prepare=detector.measure,
-                                                           prepare_thread=resizing):
+        for index, name, frame, measured in _read_ahead(src):
             result = detector.step(frame, index, measured=measured)
             summary.add(result)
             if track is not None:
@@ -387,6 +383,20 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
         csv_path=str(Path(csv_path)) if csv_path is not None else None,
         out_path=str(Path(out_path)) if out_path is not None else None,
         scores=scores, truth=table, frames_unlabelled=unlabelled)
+
+
+def _read_ahead(src: Any) -> Any:
+    """The frames of `src` decoded ahead in a thread, as ``(index, name, frame, None)``.
+
+    The caller measures each frame itself (``step`` without ``measured``): the threads
+    share one GIL, and on a small machine each hand-off of it costs about as much as the
+    work it lets overlap, so the decoding thread only decodes (it needs the GIL once per
+    frame) and frames come over in fours. Measured (benchmarks/bench_eval.py, 2 cores):
+    better than measuring in the decoding thread or in a third one on a still clip
+    (0.52 vs 0.44 of decode-only speed), a moving one (0.85 vs 0.56) and resized real
+    frames (0.51 vs 0.49).
+    """
+    return src.read_ahead(batch=4)
 
 
 def _score(track: _Track, table: truths.TruthTable, input_wh: tuple[int, int],

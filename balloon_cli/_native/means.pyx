@@ -103,9 +103,7 @@ cdef class ChangedCells:
     cdef double risky
     cdef object prev        # the previous frame's pixels (a private copy), or None
     cdef object means       # the previous result, (rows, cols, 2) int32 array
-    cdef list cells         # the previous result as rows lists of (a, b) tuples
-    cdef list row_tuples    # ... and as one tuple per row
-    cdef object changed     # (rows, cols) uint8: 1 where the last call recomputed a cell
+    cdef TupleGrid grid     # ... and as nested tuples
     cdef public long long computed, reused
 
     def __init__(self, const uint16_t[::1] table, int rows, int cols, int ch, int cw,
@@ -116,18 +114,19 @@ cdef class ChangedCells:
         self.only_exact, self.risky = only_exact, risky
         self.prev = None
         self.means = np.zeros((rows, cols, 2), dtype=np.int32)
-        self.cells = [[None] * cols for _ in range(rows)]
-        self.row_tuples = [None] * rows
-        self.changed = np.zeros((rows, cols), dtype=np.uint8)
+        self.grid = TupleGrid(rows, cols)
         self.computed = 0
         self.reused = 0
 
     def __call__(self, frame):
-        """The means of `frame` ((H, W, 3) uint8 BGR or (H, W) uint16 RGB565, rows
-        contiguous) as a tuple of ``rows`` tuples of ``cols`` (a, b) int tuples.
+        """The means of `frame` as a tuple of ``rows`` tuples of ``cols`` (a, b) int
+        tuples (:meth:`update`, then :class:`TupleGrid`)."""
+        return self.grid(self.update(frame))
 
-        Immutable, so that the tuples of unchanged rows and cells are the previous
-        result's own objects: a still background costs no new Python objects."""
+    def update(self, frame):
+        """The means of `frame` ((H, W, 3) uint8 BGR or (H, W) uint16 RGB565, rows
+        contiguous) as this instance's (rows, cols, 2) int32 array, overwritten by the
+        next call."""
         cdef int rows = self.rows, cols = self.cols, ch = self.ch, cw = self.cw
         cdef Py_ssize_t bpp = 3 if frame.ndim == 3 else 2
         if frame.ndim == 3 and (frame.dtype != np.uint8 or frame.shape[2] != 3):
@@ -157,8 +156,6 @@ cdef class ChangedCells:
         cdef long long computed = 0
         cdef Py_ssize_t width = cols * seg
         cdef bint row_same
-        cdef uint8_t[:, ::1] changed = self.changed
-        changed[:, :] = 0
         # Without the GIL: eval's decoding thread and the consumer run meanwhile.
         with nogil:
             for r in range(rows):
@@ -181,7 +178,6 @@ cdef class ChangedCells:
                     if same:
                         continue
                     computed += 1
-                    changed[r, c] = 1
                     for y in range(r * ch, (r + 1) * ch):
                         memcpy(&prev[y, c * seg], cur0 + y * cstride + c * seg, seg)
                     if bpp == 3:
@@ -200,11 +196,33 @@ cdef class ChangedCells:
                             m[r, c, k] = <int> q
         self.computed += computed
         self.reused += rows * cols - computed
-        return self._result(changed, m)
+        return self.means
 
-    cdef tuple _result(self, uint8_t[:, ::1] changed, int[:, :, ::1] m):
-        """The result tuple: new (a, b) tuples for the recomputed cells, the previous
-        objects for the rest, and the previous row tuple for a row with no change."""
+
+cdef class TupleGrid:
+    """Successive (rows, cols, 2) int mean arrays as nested (a, b) tuples, the form the
+    portable decisions read.
+
+    Immutable, so that a cell whose values did not change keeps the previous result's
+    tuple, and a row with no change its row tuple: a still background costs no new
+    Python objects. Results never depend on the history (only which objects are shared).
+    """
+
+    cdef int rows, cols
+    cdef object last        # int32 copy of the previous array
+    cdef list cells         # rows lists of (a, b) tuples
+    cdef list row_tuples    # one tuple per row, or None before the first call
+
+    def __init__(self, int rows, int cols):
+        self.rows, self.cols = rows, cols
+        self.last = np.zeros((rows, cols, 2), dtype=np.int32)
+        self.cells = [[None] * cols for _ in range(rows)]
+        self.row_tuples = [None] * rows
+
+    def __call__(self, const int[:, :, ::1] m):
+        if m.shape[0] != self.rows or m.shape[1] != self.cols or m.shape[2] != 2:
+            raise ValueError(f"expected a ({self.rows}, {self.cols}, 2) array")
+        cdef int[:, :, ::1] last = self.last
         cdef Py_ssize_t r, c
         cdef bint dirty
         cdef list cells
@@ -212,17 +230,15 @@ cdef class ChangedCells:
             cells = self.cells[r]
             dirty = self.row_tuples[r] is None
             for c in range(self.cols):
-                if changed[r, c]:
+                if cells[c] is None or last[r, c, 0] != m[r, c, 0] \
+                        or last[r, c, 1] != m[r, c, 1]:
                     cells[c] = (m[r, c, 0], m[r, c, 1])
+                    last[r, c, 0] = m[r, c, 0]
+                    last[r, c, 1] = m[r, c, 1]
                     dirty = True
             if dirty:
                 self.row_tuples[r] = tuple(cells)
         return tuple(self.row_tuples)
-
-    @property
-    def array(self):
-        """A copy of the last result as a (rows, cols, 2) int32 array."""
-        return self.means.copy()
 
 
 cdef inline void _cell_sums_bgr(const uint8_t* p0, Py_ssize_t stride, int ch, int cw,

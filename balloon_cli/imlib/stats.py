@@ -407,8 +407,7 @@ def ab_grid_means_lists(frame: NDArray, rows: int, cols: int, board: str = "nicl
         ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
         fresh = changed_cells_means(rows, cols, ch, cw, board)  # a new one computes every cell
         if fresh is not None:
-            fresh(f)
-            return fresh.array.tolist()
+            return fresh.update(f).tolist()
     means = ab_grid_means_bgr(f, rows, cols, board) if f.ndim == 3 else \
         ab_grid_means_rgb565(f, rows, cols, board)
     return means.tolist()

@@ -48,6 +48,8 @@ def sensor_frame(frame: NDArray[Any], resolution_wh: tuple[int, int],
     """
     arr = np.asarray(frame)
     w, h = resolution_wh
+    if arr.shape == (h, w, 3) and arr.dtype == np.uint8:  # the usual case, first
+        return arr, None
     if arr.ndim == 2 and arr.dtype == np.uint16:
         if arr.shape != (h, w):
             raise VideoError(f"RGB565 frame is {arr.shape[1]}x{arr.shape[0]}, the profile "
