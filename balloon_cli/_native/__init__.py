@@ -7,7 +7,8 @@ What is compiled (by ``hatch_build.py`` during ``pip install``, or ``make native
   ``*.pxd`` files beside them only declare C types for loop variables). The camera runs
   the same ``.py`` text in MicroPython; the host runs it compiled.
 * ``balloon_cli._native.<name>`` for every ``<name>.pyx`` here: host-only kernels with
-  a pure numpy twin in :mod:`balloon_cli.imlib`, proven equal by the tests.
+  a pure numpy/OpenCV twin (in :mod:`balloon_cli.imlib`; ``cellmask``'s in
+  :mod:`balloon_cli.pipeline.measure`), proven equal by the tests.
 
 The build records the SHA-256 of every source it compiled in ``_built.json``; a module
 whose source has changed since (an edited checkout) is not used, so a stale build can
