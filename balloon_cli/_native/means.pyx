@@ -11,6 +11,7 @@ import numpy as np
 
 from libc.math cimport floorf, fmaf
 from libc.stdint cimport int64_t, uint8_t, uint16_t
+from libc.stdlib cimport free, malloc
 from libc.string cimport memcmp, memcpy, memset
 
 
@@ -98,6 +99,13 @@ cdef class ChangedCells:
 
     cdef object table_obj
     cdef const uint8_t* t
+    # The same table reordered by the bit-interleaved (Morton) code of (r5, g6, b5), and
+    # each 8-bit channel's share of that code: similar colours share cache lines, so the
+    # per-pixel lookups of a cell mostly hit the L1 cache (exact: only the order changes).
+    cdef uint16_t* tm
+    cdef uint16_t mb[256]
+    cdef uint16_t mg[256]
+    cdef uint16_t mr[256]
     cdef int rows, cols, ch, cw
     cdef bint only_exact
     cdef double risky
@@ -110,6 +118,19 @@ cdef class ChangedCells:
                  bint only_exact, double risky):
         self.table_obj = np.asarray(table)  # keeps the buffer behind self.t alive
         self.t = <const uint8_t*> &table[0]
+        if table.shape[0] != 65536:
+            raise ValueError("expected the 65,536-entry A/B table")
+        self.tm = <uint16_t*> malloc(65536 * sizeof(uint16_t))
+        if self.tm == NULL:
+            raise MemoryError()
+        cdef int v, p
+        for v in range(256):
+            self.mb[v] = _spread(v >> 3, 0, 5)
+            self.mg[v] = _spread(v >> 2, 1, 6)
+            self.mr[v] = _spread(v >> 3, 2, 5)
+        for p in range(65536):  # p = b5 | g6 << 5 | r5 << 11, as _pixel565
+            self.tm[self.mb[(p & 31) << 3] | self.mg[((p >> 5) & 63) << 2]
+                    | self.mr[(p >> 11) << 3]] = self.t[2 * p] | (self.t[2 * p + 1] << 8)
         self.rows, self.cols, self.ch, self.cw = rows, cols, ch, cw
         self.only_exact, self.risky = only_exact, risky
         self.prev = None
@@ -117,6 +138,12 @@ cdef class ChangedCells:
         self.grid = TupleGrid(rows, cols)
         self.computed = 0
         self.reused = 0
+
+    def __cinit__(self):
+        self.tm = NULL
+
+    def __dealloc__(self):
+        free(self.tm)
 
     def __call__(self, frame):
         """The means of `frame` as a tuple of ``rows`` tuples of ``cols`` (a, b) int
@@ -181,7 +208,8 @@ cdef class ChangedCells:
                     for y in range(r * ch, (r + 1) * ch):
                         memcpy(&prev[y, c * seg], cur0 + y * cstride + c * seg, seg)
                     if bpp == 3:
-                        _cell_sums_bgr(cur0 + r * ch * cstride + c * seg, cstride, ch, cw, self.t, &sa, &sb)
+                        _cell_sums_bgr(cur0 + r * ch * cstride + c * seg, cstride, ch, cw,
+                                       self.tm, self.mb, self.mg, self.mr, &sa, &sb)
                     else:
                         _cell_sums_565(cur0 + r * ch * cstride + c * seg, cstride, ch, cw, self.t, &sa, &sb)
                     for k in range(2):
@@ -241,18 +269,29 @@ cdef class TupleGrid:
         return tuple(self.row_tuples)
 
 
+cdef inline uint16_t _spread(int v, int first, int nbits) noexcept nogil:
+    """Bit i of `v` at bit first + 3 i of the Morton code (g6's last bit lands on 15)."""
+    cdef uint16_t out = 0
+    cdef int i
+    for i in range(nbits):
+        if v & (1 << i):
+            out |= <uint16_t> (1 << (first + 3 * i if first + 3 * i < 16 else 15))
+    return out
+
+
 cdef inline void _cell_sums_bgr(const uint8_t* p0, Py_ssize_t stride, int ch, int cw,
-                                const uint8_t* t, int64_t* sa, int64_t* sb) noexcept nogil:
+                                const uint16_t* tm, const uint16_t* mb, const uint16_t* mg,
+                                const uint16_t* mr, int64_t* sa, int64_t* sb) noexcept nogil:
     cdef int y, x
     cdef const uint8_t* px
-    cdef const uint8_t* ab
+    cdef uint16_t v
     cdef int64_t a = 0, b = 0
     for y in range(ch):
         px = p0 + y * stride
         for x in range(cw):
-            ab = t + 2 * ((px[0] >> 3) | ((px[1] >> 2) << 5) | ((px[2] >> 3) << 11))
-            a += ab[0]
-            b += ab[1]
+            v = tm[mb[px[0]] | mg[px[1]] | mr[px[2]]]
+            a += v & 0xFF
+            b += v >> 8
             px += 3
     sa[0] = a
     sb[0] = b
