@@ -234,3 +234,25 @@ def test_native_means_read_strided_views(monkeypatch):
         assert stats.ab_grid_means_lists(v, 12, 18) == want
         cm = CellMeans(12, 18)
         assert _lists(cm(v)) == want and _lists(cm(v)) == want
+
+
+@needs_native
+def test_tuple_grid_shares_cells_whose_values_did_not_change():
+    """TupleGrid: values equal arr.tolist() as tuples; a cell keeps its tuple object while
+    its (a, b) stays the same, a row its row tuple while none of its cells change."""
+    grid = _native.native("means").TupleGrid(3, 4)
+    rng = np.random.default_rng(1)
+    a = rng.integers(-128, 128, (3, 4, 2)).astype(np.int32)
+    a[0, 0] = (0, 0)  # zeros, like the buffer's initial state, are still set on the first call
+    first = grid(a)
+    assert first == tuple(tuple(tuple(ab) for ab in row) for row in a.tolist())
+    b = a.copy()
+    b[1, 2] = (b[1, 2, 0], b[1, 2, 1] + 1)
+    second = grid(b)
+    assert second[1][2] == tuple(b[1, 2].tolist())
+    assert second[0] is first[0] and second[2] is first[2]  # unchanged rows
+    assert [x is y for x, y in zip(first[1], second[1])] == [True, True, False, True]
+    third = grid(a)  # back to the first values: new objects, the same values
+    assert third == first and third[1][2] is not second[1][2]
+    with pytest.raises(ValueError, match=r"expected a \(3, 4, 2\) array"):
+        grid(np.zeros((3, 5, 2), np.int32))
