@@ -19,6 +19,7 @@ import glob as globmod
 import os
 import queue
 import re
+import sys
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -134,7 +135,7 @@ class FrameSource:
         frame it happened; leaving the loop early stops the threads and releases the
         file. Frames go from one thread to the next in lists of up to `batch` (fewer
         hand-offs, each of which wakes a thread). Memory: at most 2 * `depth` + 3 * `batch`
-        frames.
+        frames in flight (a video's decoded frames are reused once released).
         """
         stop = threading.Event()
 
@@ -189,6 +190,9 @@ class FrameSource:
     def _iter_video(self, decode_threads: int | None = None
                     ) -> Iterator[tuple[int, str | None, NDArray[np.uint8]]]:
         cap = _open_capture(self.path, decode_threads)
+        # Frames handed out before, to decode into again once nobody else holds them: a
+        # new 230 kB array for every frame costs page faults (eval: ~15% of its time).
+        pool: list[NDArray[np.uint8]] = []
         try:
             index = 0
             while self.end is None or index < self.end:
@@ -197,13 +201,34 @@ class FrameSource:
                         return
                     index += 1
                     continue
-                ok, frame = cap.read()
+                buf = _unheld(pool)
+                ok, frame = cap.read(buf)
                 if not ok or frame is None:
                     return
-                yield index, None, _bgr(frame)
+                if frame is not buf and len(pool) < _POOL_SIZE:
+                    pool.append(frame)
+                del buf
+                out = _bgr(frame)
+                del frame
+                yield index, None, out
+                del out
                 index += 1
         finally:
             cap.release()
+
+
+#: Most decoded frames kept for reuse (more than read-ahead keeps in flight).
+_POOL_SIZE = 32
+
+
+def _unheld(pool: list[NDArray[np.uint8]]) -> NDArray[np.uint8] | None:
+    """A frame of `pool` that nothing outside it refers to (so nothing can see it being
+    overwritten), or None. Views, memoryviews and queued items all hold a reference."""
+    for frame in pool:
+        # References: the pool's, this loop's and getrefcount's own argument.
+        if sys.getrefcount(frame) <= 3:
+            return frame
+    return None
 
 
 def _bgr(frame: NDArray[np.uint8]) -> NDArray[np.uint8]:

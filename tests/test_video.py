@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import weakref
+
 import cv2
 import numpy as np
 import pytest
@@ -195,3 +197,24 @@ def test_annotated_writer_writes_on_success_only(tmp_path):
             w.write(np.zeros((160, 240, 3), np.uint8))
             raise RuntimeError("boom")
     assert not bad.exists() and not list(tmp_path.glob(".*"))
+
+
+def test_decoded_frames_are_reused_only_when_nobody_holds_them(tmp_path):
+    """Iteration decodes into frames it handed out before once they are released; a frame
+    still held (directly or through a view) is never overwritten."""
+    clip = write_clip(tmp_path / "c.mp4", 24)
+    fresh = [f.copy() for _, _, f in open_source(clip)]
+    kept, views, seen, reused = [], [], {}, 0
+    for i, _, frame in open_source(clip):
+        earlier = seen.get(id(frame))
+        reused += earlier is not None and earlier() is frame  # the same object, alive
+        seen[id(frame)] = weakref.ref(frame)
+        if i % 4 == 0:
+            kept.append((i, frame))
+        elif i % 4 == 1:
+            views.append((i, frame[10:20, 5:]))  # a view holds its frame
+    for i, f in kept:
+        np.testing.assert_array_equal(f, fresh[i])
+    for i, v in views:
+        np.testing.assert_array_equal(v, fresh[i][10:20, 5:])
+    assert reused >= 6  # the frames nobody kept were decoded into again
