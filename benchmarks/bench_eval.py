@@ -77,34 +77,47 @@ def make_real_clip(path: Path, loops: int = 3) -> Path | None:
     return path
 
 
-def decode_fps(path: Path) -> float:
+def decode_fps(path: Path, loop_only: list[float] | None = None) -> float:
+    """Frames per second of an OpenCV read loop, opening the file included (appends the
+    loop's own rate, after opening, to `loop_only` when given)."""
     import cv2
 
+    t0 = time.perf_counter()
     cap = cv2.VideoCapture(str(path))
-    n, t0 = 0, time.perf_counter()
+    n, t1 = 0, time.perf_counter()
     while cap.read()[0]:
         n += 1
+    t2 = time.perf_counter()
     cap.release()
-    return n / (time.perf_counter() - t0)
+    if loop_only is not None:
+        loop_only.append(n / (t2 - t1))
+    return n / (t2 - t0)
 
 
-def eval_fps(path: Path, profile=None) -> tuple[float, int]:
+def eval_fps(path: Path, profile=None, loop_only: list[float] | None = None
+             ) -> tuple[float, int]:
+    """(frames per second of a whole `evaluate` call, frames tracking); appends the frame
+    loop's own rate (``EvalReport.fps``: after opening and set-up) to `loop_only`."""
     from balloon_cli.evaluate import evaluate
 
     profile = profile if profile is not None else profile_for_clip()
     t0 = time.perf_counter()
     report = evaluate(path, profile)
+    if loop_only is not None:
+        loop_only.append(report.fps)
     return report.frames / (time.perf_counter() - t0), report.frames_tracking
 
 
-def alternated(path: Path, rounds: int, profile=None) -> tuple[list[float], list[float], int]:
+def alternated(path: Path, rounds: int, profile=None, loops: dict | None = None
+               ) -> tuple[list[float], list[float], int]:
     """(decode fps, eval fps of each run, frames tracking): one warm-up eval, then
-    `rounds` decode/eval pairs alternated, so that machine load hits both alike."""
+    `rounds` decode/eval pairs alternated, so that machine load hits both alike. With
+    `loops`, its "decode" and "eval" lists get the loop-only rates."""
     eval_fps(path, profile)  # warm up: LAB table, imports
     decs, evs, tracking = [], [], 0
     for _ in range(max(1, rounds)):
-        decs.append(decode_fps(path))
-        ev, tracking = eval_fps(path, profile)
+        decs.append(decode_fps(path, loops["decode"] if loops is not None else None))
+        ev, tracking = eval_fps(path, profile, loops["eval"] if loops is not None else None)
         evs.append(ev)
     return decs, evs, tracking
 
@@ -136,7 +149,8 @@ def main(argv: list[str] | None = None) -> bool:
     with tempfile.TemporaryDirectory() as tmp:
         short = make_clip(Path(tmp) / "short.mp4", args.frames)
         long = make_clip(Path(tmp) / "long.mp4", args.frames * 10)
-        decs, evs, tracking = alternated(short, args.rounds)
+        loops: dict[str, list[float]] = {"decode": [], "eval": []}
+        decs, evs, tracking = alternated(short, args.rounds, loops=loops)
         dec, ev = statistics.median(decs), statistics.median(evs)
         from balloon_cli._native import status
 
@@ -149,7 +163,10 @@ def main(argv: list[str] | None = None) -> bool:
         print(f"balloon eval: {ev:8.1f} frames/s  (median of {len(evs)}; "
               f"{min(evs):.0f}..{max(evs):.0f})")
         ratio = ev / dec
-        print(f"ratio       : {ratio:8.3f}  (target >= 0.6)")
+        print(f"ratio       : {ratio:8.3f}  (target >= 0.6; whole runs, opening included)")
+        ldec, lev = statistics.median(loops["decode"]), statistics.median(loops["eval"])
+        print(f"frame loops only (after opening and set-up): decode {ldec:.0f}, eval "
+              f"{lev:.0f} frames/s, ratio {lev / ldec:.3f}")
         moving = make_clip(Path(tmp) / "moving.mp4", args.frames, moving=True)
         mdecs, mevs, _ = alternated(moving, args.rounds // 2)
         mdec, mev = statistics.median(mdecs), statistics.median(mevs)
