@@ -11,7 +11,7 @@ from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, sensor_frame
 from balloon_cli.pipeline.decisions import portable_modules
 from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.kalman import KalmanState
-from balloon_cli.pipeline.result import ChosenBlob, FrameResult
+from balloon_cli.pipeline.result import ChosenBlob, FrameResult, build
 from balloon_cli.profile import Profile
 
 
@@ -124,9 +124,9 @@ class Detector:
         chosen = None
         if i >= 0:
             b = blobs[i]
-            chosen = ChosenBlob(b.x, b.y, b.w, b.h, b.cx, b.cy, b.pixels, float(score))
-        return FrameResult(index=index, detected=chosen is not None, blob=chosen,
-                           tracking=self.state.tracking, track_x=tx, track_y=ty, radius=radius,
-                           filled=tuple(filled),
-                           confidence_rows=tuple(map(tuple, self.confidence)),
-                           n_blobs=len(blobs), resized_from=resized)
+            chosen = build(ChosenBlob, x=b.x, y=b.y, w=b.w, h=b.h, cx=b.cx, cy=b.cy,
+                           pixels=b.pixels, score=float(score))
+        return build(FrameResult, index=index, detected=chosen is not None, blob=chosen,
+                     tracking=self.state.tracking, track_x=tx, track_y=ty, radius=radius,
+                     filled=tuple(filled), confidence_rows=tuple(map(tuple, self.confidence)),
+                     n_blobs=len(blobs), resized_from=resized)

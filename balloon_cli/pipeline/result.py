@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -89,3 +92,21 @@ class FrameResult:
         if self.track_x is None or self.track_y is None:
             return None
         return (self.track_x, self.track_y)
+
+
+def build(cls: type[_T], **fields: object) -> _T:
+    """``cls(**fields)`` for a frozen dataclass of this module, without its generated
+    ``__init__``, which sets each field through ``object.__setattr__`` (FrameResult: ~3.7
+    vs ~0.8 us, once per frame of ``balloon eval``). Every field must be given.
+
+    Raises:
+        TypeError: for missing or unknown fields.
+    """
+    names = cls.__dataclass_fields__.keys()  # type: ignore[attr-defined]
+    if fields.keys() != names:
+        missing = sorted(set(names) - set(fields))
+        unknown = sorted(set(fields) - set(names))
+        raise TypeError(f"{cls.__name__}: missing {missing}, unknown {unknown}")
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj

@@ -147,3 +147,26 @@ def test_a_detector_pickles_for_process_pools():
     clone = pickle.loads(pickle.dumps(det))
     a, b = det.step(disc_frame(1)), clone.step(disc_frame(1))
     assert first.detected and (a.track_x, a.track_y, a.blob) == (b.track_x, b.track_y, b.blob)
+
+
+def test_build_equals_the_dataclass_constructor():
+    """result.build: the same frozen object as the constructor, all fields required."""
+    import dataclasses
+
+    import pytest
+
+    from balloon_cli.pipeline.result import ChosenBlob, FrameResult, build
+
+    blob = dict(x=1, y=2, w=3, h=4, cx=2, cy=4, pixels=9, score=1.5)
+    assert build(ChosenBlob, **blob) == ChosenBlob(**blob)
+    kw = dict(index=3, detected=True, blob=ChosenBlob(**blob), tracking=True, track_x=1.0,
+              track_y=2.0, radius=3.0, filled=((0, 1),), confidence_rows=((0.5, 1.0),),
+              n_blobs=1, resized_from=None)
+    a, b = build(FrameResult, **kw), FrameResult(**kw)
+    assert {f.name: getattr(a, f.name) for f in dataclasses.fields(FrameResult)} == \
+        {f.name: getattr(b, f.name) for f in dataclasses.fields(FrameResult)}
+    assert a.cells.tolist() == [[False, True]] and a.confidence.tolist() == [[0.5, 1.0]]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.index = 4
+    with pytest.raises(TypeError, match=r"missing \['resized_from'\]"):
+        build(FrameResult, **{k: v for k, v in kw.items() if k != "resized_from"})
