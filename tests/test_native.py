@@ -246,6 +246,8 @@ def test_tuple_grid_shares_cells_whose_values_did_not_change():
     a[0, 0] = (0, 0)  # zeros, like the buffer's initial state, are still set on the first call
     first = grid(a)
     assert first == tuple(tuple(tuple(ab) for ab in row) for row in a.tolist())
+    # integer-valued floats: the compiled decisions read them without an int conversion
+    assert all(type(v) is float and v.is_integer() for row in first for ab in row for v in ab)
     b = a.copy()
     b[1, 2] = (b[1, 2, 0], b[1, 2, 1] + 1)
     second = grid(b)

@@ -146,8 +146,8 @@ cdef class ChangedCells:
         free(self.tm)
 
     def __call__(self, frame):
-        """The means of `frame` as a tuple of ``rows`` tuples of ``cols`` (a, b) int
-        tuples (:meth:`update`, then :class:`TupleGrid`)."""
+        """The means of `frame` as a tuple of ``rows`` tuples of ``cols`` (a, b) tuples
+        of integer-valued floats (:meth:`update`, then :class:`TupleGrid`)."""
         return self.grid(self.update(frame))
 
     def update(self, frame):
@@ -229,7 +229,10 @@ cdef class ChangedCells:
 
 cdef class TupleGrid:
     """Successive (rows, cols, 2) int mean arrays as nested (a, b) tuples, the form the
-    portable decisions read.
+    portable decisions read, with a and b as floats: the decisions only ever compute
+    ``a - mean`` with a float mean, so an integer-valued float gives the same result
+    while the compiled decisions read it without converting an int each time (the
+    confidence grid update: 21 -> 8 us).
 
     Immutable, so that a cell whose values did not change keeps the previous result's
     tuple, and a row with no change its row tuple: a still background costs no new
@@ -260,7 +263,7 @@ cdef class TupleGrid:
             for c in range(self.cols):
                 if cells[c] is None or last[r, c, 0] != m[r, c, 0] \
                         or last[r, c, 1] != m[r, c, 1]:
-                    cells[c] = (m[r, c, 0], m[r, c, 1])
+                    cells[c] = (<double> m[r, c, 0], <double> m[r, c, 1])
                     last[r, c, 0] = m[r, c, 0]
                     last[r, c, 1] = m[r, c, 1]
                     dirty = True

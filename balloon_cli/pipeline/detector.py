@@ -18,9 +18,9 @@ from balloon_cli.profile import Profile
 class Measured(NamedTuple):
     """:meth:`Detector.measure` of one frame."""
 
-    #: grid_rows rows of grid_cols (a, b) cell means (ints), as the decisions read them:
-    #: nested tuples from the compiled kernel (shared with the previous frame's where
-    #: unchanged), nested lists from the pure path.
+    #: grid_rows rows of grid_cols (a, b) cell means, as the decisions read them: nested
+    #: tuples of integer-valued floats from the compiled kernel (shared with the previous
+    #: frame's where unchanged), nested lists of ints from the pure path.
     means: Sequence[Sequence[Sequence[int]]]
     #: the input's (width, height) when it was resized, else None.
     resized_from: tuple[int, int] | None

@@ -133,8 +133,9 @@ class CellMeans:
         return self._local.fn
 
     def __call__(self, frame: NDArray[Any]) -> Sequence[Sequence[Sequence[int]]]:
-        """(rows) rows of (cols) (a, b) means (integers), as the portable code reads them:
-        nested tuples from the compiled kernel, nested lists from the pure path.
+        """(rows) rows of (cols) (a, b) means, as the portable code reads them: nested
+        tuples of integer-valued floats from the compiled kernel, nested lists of ints
+        from the pure path (the decisions give the same results for both).
 
         Args:
             frame: (H, W) uint16 RGB565, or (H, W, 3) uint8 BGR (truncated to RGB565 first,
