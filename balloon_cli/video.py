@@ -22,7 +22,7 @@ import re
 import sys
 import threading
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -106,6 +106,11 @@ class FrameSource:
     start: int = 0
     end: int | None = None
     stride: int = 1
+    #: open_source's single-threaded capture, positioned after the first selected frame,
+    #: with that frame: the first single-threaded iteration continues from it instead
+    #: of opening and decoding the file again (~1 ms, a few % of a short ``eval``).
+    _opened: list[tuple[Any, NDArray[np.uint8]]] = field(
+        default_factory=list, compare=False, repr=False)
 
     @property
     def selected_count(self) -> int | None:
@@ -189,12 +194,23 @@ class FrameSource:
 
     def _iter_video(self, decode_threads: int | None = None
                     ) -> Iterator[tuple[int, str | None, NDArray[np.uint8]]]:
-        cap = _open_capture(self.path, decode_threads)
         # Frames handed out before, to decode into again once nobody else holds them: a
         # new 230 kB array for every frame costs page faults (eval: ~15% of its time).
         pool: list[NDArray[np.uint8]] = []
+        opened = self._take_opened(decode_threads)
+        if opened is not None:
+            cap, first = opened
+        else:
+            cap = _open_capture(self.path, decode_threads)
         try:
             index = 0
+            if opened is not None:  # open_source decoded up to the first selected frame
+                pool.append(first)
+                out = _bgr(first)
+                del first, opened
+                yield self.start, None, out
+                del out
+                index = self.start + 1
             while self.end is None or index < self.end:
                 if not self._wanted(index):
                     if not cap.grab():  # skip without converting the frame
@@ -215,6 +231,20 @@ class FrameSource:
                 index += 1
         finally:
             cap.release()
+
+
+    def _take_opened(self, decode_threads: int | None
+                     ) -> tuple[Any, NDArray[np.uint8]] | None:
+        """open_source's capture and first frame, once, for a single-threaded decode
+        (any other iteration releases it and opens its own)."""
+        try:
+            opened = self._opened.pop()
+        except IndexError:
+            return None
+        if decode_threads == 1:
+            return opened
+        opened[0].release()
+        return None
 
 
 #: Most decoded frames kept for reuse (more than read-ahead keeps in flight).
@@ -369,25 +399,30 @@ def open_source(path: str | os.PathLike[str], *, start: int = 0, end: int | None
         raise VideoError(f"{text}: no such file or directory")
     if Path(text).is_file() and Path(text).stat().st_size == 0:
         raise VideoError(f"video {text} is empty (0 bytes)")
-    cap = _open_capture(text)
+    cap = _open_capture(text, 1)  # kept for the first iteration (FrameSource._opened)
     try:
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
         first = None
-        for _ in range(start + 1):
-            ok, first = cap.read()
+        for i in range(start + 1):
+            ok = cap.grab() if i < start else False  # skip without converting
+            if i == start:
+                ok, first = cap.read()
             if not ok:
                 first = None
                 break
-    finally:
+    except BaseException:
         cap.release()
+        raise
     if first is None:
+        cap.release()
         if start == 0:
             raise VideoError(f"video {text} has no frames")
         raise VideoError(f"no frames selected: --start {start} is past the end of {text}")
     h, w = first.shape[:2]
     return FrameSource(text, "video", (), count if count > 0 else None,
-                       fps if fps > 0 else None, (w, h), start, end, stride)
+                       fps if fps > 0 else None, (w, h), start, end, stride,
+                       [(cap, first)])
 
 
 # ----------------------------------------------------------------------------- writer

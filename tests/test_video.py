@@ -218,3 +218,27 @@ def test_decoded_frames_are_reused_only_when_nobody_holds_them(tmp_path):
     for i, v in views:
         np.testing.assert_array_equal(v, fresh[i][10:20, 5:])
     assert reused >= 6  # the frames nobody kept were decoded into again
+
+
+@pytest.mark.parametrize("start, stride", [(0, 1), (3, 2)])
+def test_first_read_ahead_continues_open_sources_capture(tmp_path, start, stride):
+    """The first single-threaded iteration continues from the capture open_source checked
+    the file with; every later iteration opens its own. All give the same frames."""
+    clip = write_clip(tmp_path / "c.mp4", 12)
+    cap, want = cv2.VideoCapture(str(clip)), []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        want.append(f)
+    src = open_source(clip, start=start, stride=stride)
+    assert len(src._opened) == 1
+    for _ in range(2):
+        got = [(i, f.copy()) for i, _, f, _ in src.read_ahead()]
+        assert not src._opened
+        assert [i for i, _ in got] == list(range(start, 12, stride))
+        for i, f in got:
+            np.testing.assert_array_equal(f, want[i])
+    other = open_source(clip, start=start, stride=stride)
+    assert [i for i, _, _ in other] == list(range(start, 12, stride))  # plain iteration
+    assert not other._opened  # released, not used: it decodes with FFmpeg's own threads
