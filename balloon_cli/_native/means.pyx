@@ -11,7 +11,6 @@ import numpy as np
 
 from libc.math cimport floorf, fmaf
 from libc.stdint cimport int64_t, uint8_t, uint16_t
-from libc.stdlib cimport free, malloc
 from libc.string cimport memcmp, memcpy, memset
 
 
@@ -81,6 +80,10 @@ cdef inline int64_t _floor_div(int64_t v, int64_t n) noexcept nogil:
     return q
 
 
+#: id(table) -> (table, its Morton-ordered copy); the table is kept so the id stays its own.
+_MORTON = {}
+
+
 cdef class ChangedCells:
     """Cell means of a stream of frames, recomputing only the cells whose pixels changed.
 
@@ -102,7 +105,8 @@ cdef class ChangedCells:
     # The same table reordered by the bit-interleaved (Morton) code of (r5, g6, b5), and
     # each 8-bit channel's share of that code: similar colours share cache lines, so the
     # per-pixel lookups of a cell mostly hit the L1 cache (exact: only the order changes).
-    cdef uint16_t* tm
+    cdef object tm_obj      # uint16 array behind tm (shared: _MORTON)
+    cdef const uint16_t* tm
     cdef uint16_t mb[256]
     cdef uint16_t mg[256]
     cdef uint16_t mr[256]
@@ -120,17 +124,24 @@ cdef class ChangedCells:
         self.t = <const uint8_t*> &table[0]
         if table.shape[0] != 65536:
             raise ValueError("expected the 65,536-entry A/B table")
-        self.tm = <uint16_t*> malloc(65536 * sizeof(uint16_t))
-        if self.tm == NULL:
-            raise MemoryError()
         cdef int v, p
         for v in range(256):
             self.mb[v] = _spread(v >> 3, 0, 5)
             self.mg[v] = _spread(v >> 2, 1, 6)
             self.mr[v] = _spread(v >> 3, 2, 5)
-        for p in range(65536):  # p = b5 | g6 << 5 | r5 << 11, as _pixel565
-            self.tm[self.mb[(p & 31) << 3] | self.mg[((p >> 5) & 63) << 2]
-                    | self.mr[(p >> 11) << 3]] = self.t[2 * p] | (self.t[2 * p + 1] << 8)
+        # One reordered copy per table (eval builds a ChangedCells per run; ~130 us each).
+        owner = table.base  # the caller's array (stats._ab_table is cached per board)
+        cached = _MORTON.get(id(owner))
+        if cached is None or cached[0] is not owner:
+            tm_arr = np.empty(65536, dtype=np.uint16)
+            self._reorder(tm_arr)
+            cached = (owner, tm_arr)
+            if len(_MORTON) >= 4:  # a few boards' tables at most; others are rebuilt
+                _MORTON.clear()
+            _MORTON[id(owner)] = cached
+        self.tm_obj = cached[1]
+        cdef const uint16_t[::1] tmv = self.tm_obj
+        self.tm = &tmv[0]
         self.rows, self.cols, self.ch, self.cw = rows, cols, ch, cw
         self.only_exact, self.risky = only_exact, risky
         self.prev = None
@@ -139,11 +150,11 @@ cdef class ChangedCells:
         self.computed = 0
         self.reused = 0
 
-    def __cinit__(self):
-        self.tm = NULL
-
-    def __dealloc__(self):
-        free(self.tm)
+    cdef _reorder(self, uint16_t[::1] out):
+        cdef int p
+        for p in range(65536):  # p = b5 | g6 << 5 | r5 << 11, as _pixel565
+            out[self.mb[(p & 31) << 3] | self.mg[((p >> 5) & 63) << 2]
+                | self.mr[(p >> 11) << 3]] = self.t[2 * p] | (self.t[2 * p + 1] << 8)
 
     def __call__(self, frame):
         """The means of `frame` as a tuple of ``rows`` tuples of ``cols`` (a, b) tuples
