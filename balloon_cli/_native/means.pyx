@@ -175,12 +175,23 @@ cdef class ChangedCells:
             raise ValueError("the grid does not fit the frame")
         # Rows are read through a pointer and the real row stride: a crop of a C-order
         # frame is used in place (its rows' pixels are contiguous); anything else is copied.
-        crop = frame[: rows * ch, : cols * cw]
-        if crop.strides[crop.ndim - 1] != crop.itemsize or (bpp == 3 and crop.strides[1] != 3):
-            crop = np.ascontiguousarray(crop)
-        cdef const uint8_t[:, :] cur2 = crop.view(np.uint8).reshape(rows * ch, cols * cw * bpp)
-        cdef const uint8_t* cur0 = &cur2[0, 0]
-        cdef Py_ssize_t cstride = cur2.strides[0]
+        cdef const uint8_t[:, :, ::1] whole
+        cdef const uint8_t[:, :] cur2
+        cdef const uint8_t* cur0
+        cdef Py_ssize_t cstride
+        keep = frame  # whatever cur0 points into stays alive until the pass is done
+        if bpp == 3 and frame.flags.c_contiguous:  # a decoded frame: no crop object
+            whole = frame
+            cur0 = &whole[0, 0, 0]
+            cstride = whole.strides[0]
+        else:
+            crop = frame[: rows * ch, : cols * cw]
+            if crop.strides[crop.ndim - 1] != crop.itemsize or (bpp == 3 and crop.strides[1] != 3):
+                crop = np.ascontiguousarray(crop)
+            keep = crop
+            cur2 = crop.view(np.uint8).reshape(rows * ch, cols * cw * bpp)
+            cur0 = &cur2[0, 0]
+            cstride = cur2.strides[0]
         fresh = self.prev is None or self.prev.shape[0] != rows * ch or \
             self.prev.shape[1] != cols * cw * bpp
         if fresh:
