@@ -299,16 +299,19 @@ def _put(q: queue.Queue[Any], item: Any, stop: threading.Event) -> bool:
 def _pump(items: Callable[[], Any], out: queue.Queue[Any], stop: threading.Event,
           batch: int = 1) -> None:
     """A read-ahead stage: every item of ``items()`` into `out`, in lists of up to
-    `batch`, then the end mark; an exception goes into `out` too (after the items before
-    it), to be raised by the consumer."""
+    `batch` (the first item alone, so that the consumer can start at once), then the end
+    mark; an exception goes into `out` too (after the items before it), to be raised by
+    the consumer."""
     pending: list[Any] = []
+    first = True
     try:
         for item in items():
             pending.append(item)
-            if len(pending) >= batch:
+            if len(pending) >= batch or first:
                 if not _put(out, pending, stop):
                     return
                 pending = []
+                first = False
         if pending and not _put(out, pending, stop):
             return
         _put(out, _DONE, stop)
