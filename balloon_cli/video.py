@@ -20,6 +20,7 @@ import os
 import queue
 import re
 import sys
+import sysconfig
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -249,11 +250,17 @@ class FrameSource:
 
 #: Most decoded frames kept for reuse (more than read-ahead keeps in flight).
 _POOL_SIZE = 32
+#: Reuse relies on sys.getrefcount counting every holder: true of CPython with the GIL up
+#: to 3.13; later versions may borrow references it does not count, so they never reuse.
+_POOLING = (sys.implementation.name == "cpython" and sys.version_info < (3, 14)
+            and not sysconfig.get_config_var("Py_GIL_DISABLED"))
 
 
 def _unheld(pool: list[NDArray[np.uint8]]) -> NDArray[np.uint8] | None:
     """A frame of `pool` that nothing outside it refers to (so nothing can see it being
     overwritten), or None. Views, memoryviews and queued items all hold a reference."""
+    if not _POOLING:
+        return None
     for frame in pool:
         # References: the pool's, this loop's and getrefcount's own argument.
         if sys.getrefcount(frame) <= 3:

@@ -217,7 +217,12 @@ def test_decoded_frames_are_reused_only_when_nobody_holds_them(tmp_path):
         np.testing.assert_array_equal(f, fresh[i])
     for i, v in views:
         np.testing.assert_array_equal(v, fresh[i][10:20, 5:])
-    assert reused >= 6  # the frames nobody kept were decoded into again
+    from balloon_cli import video
+
+    if video._POOLING:
+        assert reused >= 6  # the frames nobody kept were decoded into again
+    else:
+        assert reused == 0
 
 
 @pytest.mark.parametrize("start, stride", [(0, 1), (3, 2)])
