@@ -198,30 +198,26 @@ class FrameSource:
         # Frames handed out before, to decode into again once nobody else holds them: a
         # new 230 kB array for every frame costs page faults (eval: ~15% of its time).
         pool: list[NDArray[np.uint8]] = []
+        # open_source's capture stands after the first selected frame, which it decoded.
         opened = self._take_opened(decode_threads)
-        if opened is not None:
-            cap, first = opened
-        else:
-            cap = _open_capture(self.path, decode_threads)
+        cap, first = opened if opened is not None else \
+            (_open_capture(self.path, decode_threads), None)
+        del opened
         try:
-            index = 0
-            if opened is not None:  # open_source decoded up to the first selected frame
-                pool.append(first)
-                out = _bgr(first)
-                del first, opened
-                yield self.start, None, out
-                del out
-                index = self.start + 1
+            index = self.start if first is not None else 0
             while self.end is None or index < self.end:
                 if not self._wanted(index):
                     if not cap.grab():  # skip without converting the frame
                         return
                     index += 1
                     continue
-                buf = _unheld(pool)
-                ok, frame = cap.read(buf)
-                if not ok or frame is None:
-                    return
+                if first is not None:
+                    frame, buf, first = first, None, None
+                else:
+                    buf = _unheld(pool)
+                    ok, frame = cap.read(buf)
+                    if not ok or frame is None:
+                        return
                 if frame is not buf and len(pool) < _POOL_SIZE:
                     pool.append(frame)
                 del buf
@@ -232,7 +228,6 @@ class FrameSource:
                 index += 1
         finally:
             cap.release()
-
 
     def _take_opened(self, decode_threads: int | None
                      ) -> tuple[Any, NDArray[np.uint8]] | None:
@@ -414,13 +409,10 @@ def open_source(path: str | os.PathLike[str], *, start: int = 0, end: int | None
         count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
         fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
         first = None
-        for i in range(start + 1):
-            ok = cap.grab() if i < start else False  # skip without converting
-            if i == start:
-                ok, first = cap.read()
+        if all(cap.grab() for _ in range(start)):  # skip without converting
+            ok, first = cap.read()
             if not ok:
                 first = None
-                break
     except BaseException:
         cap.release()
         raise
