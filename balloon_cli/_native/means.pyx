@@ -80,8 +80,49 @@ cdef inline int64_t _floor_div(int64_t v, int64_t n) noexcept nogil:
     return q
 
 
-#: id(table) -> (table, its Morton-ordered copy); the table is kept so the id stays its own.
+cdef inline uint16_t _spread(int v, int first, int nbits) noexcept nogil:
+    """Bit i of `v` at bit first + 3 i of the Morton code (g6's last bit lands on 15)."""
+    cdef uint16_t out = 0
+    cdef int i
+    for i in range(nbits):
+        if v & (1 << i):
+            out |= <uint16_t> (1 << (first + 3 * i if first + 3 * i < 16 else 15))
+    return out
+
+
+# Each 8-bit channel's share of the bit-interleaved (Morton) code of (r5, g6, b5), and
+# id(table) -> (table, the table reordered by that code); the table is kept so the id
+# stays its own. Similar colours then share cache lines, so the per-pixel lookups of a
+# cell mostly hit the L1 cache (exact: only the order changes).
+cdef uint16_t MB[256]
+cdef uint16_t MG[256]
+cdef uint16_t MR[256]
+cdef int _v
+for _v in range(256):
+    MB[_v] = _spread(_v >> 3, 0, 5)
+    MG[_v] = _spread(_v >> 2, 1, 6)
+    MR[_v] = _spread(_v >> 3, 2, 5)
 _MORTON = {}
+
+
+cdef object _morton_table(object owner, const uint8_t* t):
+    """The table at `t` (owned by `owner`) in Morton order, built once per table."""
+    cached = _MORTON.get(id(owner))
+    if cached is None or cached[0] is not owner:
+        out = np.empty(65536, dtype=np.uint16)
+        _reorder(t, out)
+        cached = (owner, out)
+        if len(_MORTON) >= 4:  # a few boards' tables at most; others are rebuilt
+            _MORTON.clear()
+        _MORTON[id(owner)] = cached
+    return cached[1]
+
+
+cdef void _reorder(const uint8_t* t, uint16_t[::1] out) noexcept:
+    cdef int p
+    for p in range(65536):  # p = b5 | g6 << 5 | r5 << 11, as _pixel565
+        out[MB[(p & 31) << 3] | MG[((p >> 5) & 63) << 2] | MR[(p >> 11) << 3]] = \
+            t[2 * p] | (t[2 * p + 1] << 8)
 
 
 cdef class ChangedCells:
@@ -102,14 +143,8 @@ cdef class ChangedCells:
 
     cdef object table_obj
     cdef const uint8_t* t
-    # The same table reordered by the bit-interleaved (Morton) code of (r5, g6, b5), and
-    # each 8-bit channel's share of that code: similar colours share cache lines, so the
-    # per-pixel lookups of a cell mostly hit the L1 cache (exact: only the order changes).
-    cdef object tm_obj      # uint16 array behind tm (shared: _MORTON)
+    cdef object tm_obj      # the table in Morton order (shared: _MORTON), behind tm
     cdef const uint16_t* tm
-    cdef uint16_t mb[256]
-    cdef uint16_t mg[256]
-    cdef uint16_t mr[256]
     cdef int rows, cols, ch, cw
     cdef bint only_exact
     cdef double risky
@@ -120,26 +155,14 @@ cdef class ChangedCells:
 
     def __init__(self, const uint16_t[::1] table, int rows, int cols, int ch, int cw,
                  bint only_exact, double risky):
-        self.table_obj = np.asarray(table)  # keeps the buffer behind self.t alive
+        # The caller's array (stats._ab_table is cached per board): it keeps the buffer
+        # behind self.t alive and identifies the table in _MORTON.
+        self.table_obj = table.base
         self.t = <const uint8_t*> &table[0]
         if table.shape[0] != 65536:
             raise ValueError("expected the 65,536-entry A/B table")
-        cdef int v, p
-        for v in range(256):
-            self.mb[v] = _spread(v >> 3, 0, 5)
-            self.mg[v] = _spread(v >> 2, 1, 6)
-            self.mr[v] = _spread(v >> 3, 2, 5)
         # One reordered copy per table (eval builds a ChangedCells per run; ~130 us each).
-        owner = table.base  # the caller's array (stats._ab_table is cached per board)
-        cached = _MORTON.get(id(owner))
-        if cached is None or cached[0] is not owner:
-            tm_arr = np.empty(65536, dtype=np.uint16)
-            self._reorder(tm_arr)
-            cached = (owner, tm_arr)
-            if len(_MORTON) >= 4:  # a few boards' tables at most; others are rebuilt
-                _MORTON.clear()
-            _MORTON[id(owner)] = cached
-        self.tm_obj = cached[1]
+        self.tm_obj = _morton_table(self.table_obj, self.t)
         cdef const uint16_t[::1] tmv = self.tm_obj
         self.tm = &tmv[0]
         self.rows, self.cols, self.ch, self.cw = rows, cols, ch, cw
@@ -149,12 +172,6 @@ cdef class ChangedCells:
         self.grid = TupleGrid(rows, cols)
         self.computed = 0
         self.reused = 0
-
-    cdef _reorder(self, uint16_t[::1] out):
-        cdef int p
-        for p in range(65536):  # p = b5 | g6 << 5 | r5 << 11, as _pixel565
-            out[self.mb[(p & 31) << 3] | self.mg[((p >> 5) & 63) << 2]
-                | self.mr[(p >> 11) << 3]] = self.t[2 * p] | (self.t[2 * p + 1] << 8)
 
     def __call__(self, frame):
         """The means of `frame` as a tuple of ``rows`` tuples of ``cols`` (a, b) tuples
@@ -179,7 +196,6 @@ cdef class ChangedCells:
         cdef const uint8_t[:, :] cur2
         cdef const uint8_t* cur0
         cdef Py_ssize_t cstride
-        keep = frame  # whatever cur0 points into stays alive until the pass is done
         if bpp == 3 and frame.flags.c_contiguous:  # a decoded frame: no crop object
             whole = frame
             cur0 = &whole[0, 0, 0]
@@ -188,7 +204,6 @@ cdef class ChangedCells:
             crop = frame[: rows * ch, : cols * cw]
             if crop.strides[crop.ndim - 1] != crop.itemsize or (bpp == 3 and crop.strides[1] != 3):
                 crop = np.ascontiguousarray(crop)
-            keep = crop
             cur2 = crop.view(np.uint8).reshape(rows * ch, cols * cw * bpp)
             cur0 = &cur2[0, 0]
             cstride = cur2.strides[0]
@@ -231,7 +246,7 @@ cdef class ChangedCells:
                         memcpy(&prev[y, c * seg], cur0 + y * cstride + c * seg, seg)
                     if bpp == 3:
                         _cell_sums_bgr(cur0 + r * ch * cstride + c * seg, cstride, ch, cw,
-                                       self.tm, self.mb, self.mg, self.mr, &sa, &sb)
+                                       self.tm, MB, MG, MR, &sa, &sb)
                     else:
                         _cell_sums_565(cur0 + r * ch * cstride + c * seg, cstride, ch, cw, self.t, &sa, &sb)
                     for k in range(2):
@@ -292,16 +307,6 @@ cdef class TupleGrid:
             if dirty:
                 self.row_tuples[r] = tuple(cells)
         return tuple(self.row_tuples)
-
-
-cdef inline uint16_t _spread(int v, int first, int nbits) noexcept nogil:
-    """Bit i of `v` at bit first + 3 i of the Morton code (g6's last bit lands on 15)."""
-    cdef uint16_t out = 0
-    cdef int i
-    for i in range(nbits):
-        if v & (1 << i):
-            out |= <uint16_t> (1 << (first + 3 * i if first + 3 * i < 16 else 15))
-    return out
 
 
 cdef inline void _cell_sums_bgr(const uint8_t* p0, Py_ssize_t stride, int ch, int cw,
