@@ -39,7 +39,7 @@ FRAMESIZES: dict[str, tuple[int, int]] = {"HQVGA": (240, 160), "QVGA": (320, 240
 BOARDS = ("nicla-vision",)
 COLOUR_MODELS = ("gaussian", "mixture")
 #: Most Gaussian components of a ``mixture`` model / of a ``[colour.background]`` model: the
-#: camera evaluates every component for every cell (see balloon_cli.colour_models.op_counts).
+#: camera evaluates every component for every cell (see balloon_cli.colour.mixture.op_counts).
 MAX_COMPONENTS = 3
 MAX_BACKGROUND_COMPONENTS = 2
 #: Colour plus background components: at most 3 keeps the camera's per-cell cost within twice

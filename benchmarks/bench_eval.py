@@ -98,7 +98,7 @@ def eval_fps(path: Path, profile=None, loop_only: list[float] | None = None
              ) -> tuple[float, int]:
     """(frames per second of a whole `evaluate` call, frames tracking); appends the frame
     loop's own rate (``EvalReport.fps``: after opening and set-up) to `loop_only`."""
-    from balloon_cli.evaluate import evaluate
+    from balloon_cli.scoring.eval import evaluate
 
     profile = profile if profile is not None else profile_for_clip()
     t0 = time.perf_counter()
@@ -123,7 +123,7 @@ def alternated(path: Path, rounds: int, profile=None, loops: dict | None = None
 
 
 def _child(path: str) -> None:
-    from balloon_cli.evaluate import evaluate
+    from balloon_cli.scoring.eval import evaluate
 
     report = evaluate(path, profile_for_clip())
     rss_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from balloon_cli.calibration import fit_files
-from balloon_cli.colour import fit_gaussian
-from balloon_cli.samples import write_csv
+from balloon_cli.colour.fit import fit_files
+from balloon_cli.colour.gaussian import fit_gaussian
+from balloon_cli.colour.samples import write_csv
 
 N = 1_000_000
 TARGET_S = 2.0

@@ -1,7 +1,7 @@
 """Per-cell cost of each colour model vs the seed's gaussian: op counts and host timing.
 
-Counts (``balloon_cli.colour_models.op_counts``: + - * / and comparisons per cell, checked by
-counting in tests/test_colour_models.py) for the fail / worst-case pass paths, the average
+Counts (``balloon_cli.colour.mixture.op_counts``: + - * / and comparisons per cell, checked
+by counting in tests/colour/test_mixture.py) for the fail / worst-case pass paths, the average
 over the cells of the labelled real Nicla frames (if ../shared/data is there; else synthetic
 cells), and the host time of ``update_confidence`` per frame (a proxy for the camera's
 MicroPython loop). Target: every model's worst case <= 2x the gaussian's.
@@ -15,11 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from balloon_cli import colour, colour_models as cm, framefit, samples
 from balloon_cli import profile as P
+from balloon_cli.colour import gaussian, samples
+from balloon_cli.colour import mixture as cm
 from balloon_cli.pipeline import params_from_profile
 from balloon_cli.pipeline.measure import CellMeans, sensor_frame
 from balloon_cli.pipeline.portable.confidence import new_confidence_grid, update_confidence
+from balloon_cli.truth.boxes import load_boxes, load_frames
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
@@ -30,8 +32,8 @@ def _cells(profile: P.Profile) -> list:
     w, h = profile.camera.resolution_wh
     rows, cols = profile.detector.grid_rows, profile.detector.grid_cols
     if (SHARED / "nicla_frames").exists():
-        table = framefit.load_boxes(ROOT / "tests" / "data" / "nicla_boxes.csv")
-        frames = framefit.load_frames(SHARED / "nicla_frames", table)
+        table = load_boxes(ROOT / "tests" / "data" / "nicla_boxes.csv")
+        frames = load_frames(SHARED / "nicla_frames", table)
         means = CellMeans(rows, cols)
         return [means(sensor_frame(f.frame, (w, h), (rows, cols))[0]) for f in frames]
     rng = np.random.default_rng(0)
@@ -44,7 +46,7 @@ def main() -> bool:
     else:
         ab = np.random.default_rng(1).multivariate_normal([-23, 15], [[34, -32], [-32, 55]],
                                                           5000).round()
-    fit = colour.fit_gaussian(ab, 0.2)
+    fit = gaussian.fit_gaussian(ab, 0.2)
     gauss = P.Colour(mean=tuple(fit.mean), covariance=tuple(map(tuple, fit.covariance)))
     base = P.Profile.new("bench").with_colour(gauss)
     grids = _cells(base)

@@ -1,11 +1,12 @@
 """Colour models compared on held-out real Nicla frames (still-frame hits / false locks / misses).
 
 Frames: ../shared/data/nicla_frames with the labels tests/data/nicla_boxes.csv (37 frames),
-split by ``framefit.split_names`` with holdout_every = 3: 25 tuning frames, 12 held-out
-frames (every 3rd labelled frame). Rule (``framefit.score_stills``): reset, feed the still
-3 times, take the blob chosen on the last step; hit = its centre inside a green box, false
-lock = a blob chosen whose centre is inside none, miss = no blob chosen on a frame with a
-green balloon (a frame can be none of the three: a correct rejection of the ``none`` frame).
+split by ``balloon_cli.truth.boxes.split_names`` with holdout_every = 3: 25 tuning frames,
+12 held-out frames (every 3rd labelled frame). Rule (``balloon_cli.scoring.stills``): reset,
+feed the still 3 times, take the blob chosen on the last step; hit = its centre inside a green
+box, false lock = a blob chosen whose centre is inside none, miss = no blob chosen on a frame
+with a green balloon (a frame can be none of the three: a correct rejection of the ``none``
+frame).
 
 Rows:
 
@@ -19,7 +20,7 @@ Rows:
 - tuned: profiles/green-tuned.toml (what ``balloon tune`` found on the tuning frames).
 
 Rows fitted here use the fixed detector defaults (``Profile.new``). "ops x" is the worst-case
-per-cell operation count over the gaussian's (``colour_models.op_counts``). Tuning-frame
+per-cell operation count over the gaussian's (``colour.mixture.op_counts``). Tuning-frame
 numbers of the frame-fitted and tuned rows are in-sample. Skipped (returns True) without
 ../shared/data.
 
@@ -38,11 +39,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a plain script
     sys.path.insert(0, str(ROOT))
 
-from balloon_cli import colour, framefit, samples  # noqa: E402
 from balloon_cli import profile as P  # noqa: E402
-from balloon_cli.calibration import fit_files  # noqa: E402
-from balloon_cli.colour_models import op_counts  # noqa: E402
+from balloon_cli.colour import gaussian, samples  # noqa: E402
+from balloon_cli.colour.fit import fit_files  # noqa: E402
+from balloon_cli.colour.mixture import op_counts  # noqa: E402
 from balloon_cli.pipeline import params_from_profile  # noqa: E402
+from balloon_cli.scoring.stills import StillScore, score_stills  # noqa: E402
+from balloon_cli.truth.boxes import (LabelledFrame, load_boxes, load_frames,  # noqa: E402
+                                     split_names)
 
 SHARED = ROOT.parent / "shared" / "data"
 FRAMES = SHARED / "nicla_frames"
@@ -56,8 +60,8 @@ TARGET_RATIO = 2.0
 @dataclass(frozen=True)
 class Row:
     name: str
-    held: framefit.StillScore
-    train: framefit.StillScore
+    held: StillScore
+    train: StillScore
     ops_ratio: float
     fail_ops: int
     pass_ops: int
@@ -66,7 +70,7 @@ class Row:
 def seed_colour() -> P.Colour:
     """The seed's gaussian of green_center.txt (epsilon 0.2)."""
     ab = samples.read_samples(GREEN).ab
-    fit = colour.fit_gaussian(ab, 0.2)
+    fit = gaussian.fit_gaussian(ab, 0.2)
     return P.Colour(mean=tuple(fit.mean), covariance=tuple(map(tuple, fit.covariance)),
                     epsilon=0.2, n_samples=fit.n_samples)
 
@@ -102,11 +106,11 @@ def build_models(tmp: Path) -> list[tuple[str, P.Profile]]:
     return out
 
 
-def split_frames() -> tuple[list[framefit.LabelledFrame], list[framefit.LabelledFrame]]:
+def split_frames() -> tuple[list[LabelledFrame], list[LabelledFrame]]:
     """(tuning frames, held-out frames) of the labelled real frames."""
-    table = framefit.load_boxes(BOXES)
-    train_n, held_n = framefit.split_names(table.names(), HOLDOUT_EVERY)
-    frames = framefit.load_frames(FRAMES, table)
+    table = load_boxes(BOXES)
+    train_n, held_n = split_names(table.names(), HOLDOUT_EVERY)
+    frames = load_frames(FRAMES, table)
     return ([f for f in frames if f.name in set(train_n)],
             [f for f in frames if f.name in set(held_n)])
 
@@ -118,8 +122,8 @@ def compute() -> list[Row]:
         models = build_models(Path(tmp))
     for name, prof in models:
         counts = op_counts(params_from_profile(prof))
-        rows.append(Row(name, framefit.score_stills(held, prof),
-                        framefit.score_stills(train, prof), counts.worst_ratio, counts.fail,
+        rows.append(Row(name, score_stills(held, prof),
+                        score_stills(train, prof), counts.worst_ratio, counts.fail,
                         counts.pass_max))
     return rows
 

@@ -11,9 +11,9 @@ import time
 from pathlib import Path
 
 from balloon_cli import profile as profiles
+from balloon_cli.colour.samples import read_samples
 from balloon_cli.device import open_transport
-from balloon_cli.sampling import CELLS, CsvRecorder, run_sampling
-from balloon_cli.samples import read_samples
+from balloon_cli.firmware.sample import CELLS, CsvRecorder, run_sampling
 from balloon_cli.synth import get_scene, write_clip
 
 FRAMES = 2000

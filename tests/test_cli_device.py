@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from balloon_cli import profile as P
-from balloon_cli.samples import read_samples
+from balloon_cli.colour.samples import read_samples
 
 
 @pytest.fixture(autouse=True)
@@ -113,16 +113,16 @@ def test_garbled_lines_are_counted_and_skipped(cli):
 
 
 def test_ctrl_c_keeps_every_complete_frame(cli, monkeypatch):
-    from balloon_cli import sampling
+    from balloon_cli.firmware import sample
 
-    original = sampling.CsvRecorder.write_frame
+    original = sample.CsvRecorder.write_frame
 
     def write_then_interrupt(self, frame, *args):
         if frame.frame == 5:
             raise KeyboardInterrupt
         original(self, frame, *args)
 
-    monkeypatch.setattr(sampling.CsvRecorder, "write_frame", write_then_interrupt)
+    monkeypatch.setattr(sample.CsvRecorder, "write_frame", write_then_interrupt)
     r = cli("sample", "--side", "right", "--port", "emu://nicla")
     assert r.exit_code == 130
     assert r.stderr.strip() == "balloon: error: interrupted"

@@ -1,9 +1,9 @@
 """Issue 7's proof: on held-out real Nicla frames, balloon's tuned model beats the original.
 
-Labels: tests/data/nicla_boxes.csv (37 frames). Split (framefit.split_names, holdout_every=3):
-25 fitting/tuning frames, 12 held-out frames (every 3rd labelled frame, all three scenes).
-Rule (framefit): reset, feed the still 3 times, score the blob chosen on the last step: hit =
-its centre inside a green box, false lock = chosen and inside none.
+Labels: tests/data/nicla_boxes.csv (37 frames). Split (truth.boxes.split_names,
+holdout_every=3): 25 fitting/tuning frames, 12 held-out frames (every 3rd labelled frame, all
+three scenes). Rule (scoring.stills): reset, feed the still 3 times, score the blob chosen on
+the last step: hit = its centre inside a green box, false lock = chosen and inside none.
 
 "Original" is the seed's algorithm (legacy = true) with its Gaussian fitted from
 samples/green_center.txt. "Best" is the point `balloon tune` found on the 25 tuning frames
@@ -18,8 +18,10 @@ from pathlib import Path
 
 import pytest
 
-from balloon_cli import colour, framefit, samples, tune
 from balloon_cli import profile as P
+from balloon_cli.colour import gaussian, samples
+from balloon_cli.scoring import tune
+from balloon_cli.scoring.stills import score_stills
 
 BOXES = Path(__file__).resolve().parent / "data" / "nicla_boxes.csv"
 pytestmark = pytest.mark.shared_data
@@ -31,7 +33,7 @@ BEST = {"sensitivity": 1.5, "decay": 0.68, "near_boost": 2.9, "solidity_min": 0.
 
 def _seed_colour(shared: Path) -> P.Colour:
     ab = samples.read_samples(shared / "samples" / "green_center.txt").ab
-    fit = colour.fit_gaussian(ab, 0.2)
+    fit = gaussian.fit_gaussian(ab, 0.2)
     return P.Colour(mean=tuple(fit.mean), covariance=tuple(map(tuple, fit.covariance)),
                     epsilon=0.2, n_samples=fit.n_samples)
 
@@ -52,20 +54,20 @@ def test_split_is_25_tuning_and_12_held_out_frames(data):
 def test_best_beats_the_original_on_held_out_frames(data, shared_data):
     (st,) = data.stills
     original = P.Profile.new("green", legacy=True).with_colour(_seed_colour(shared_data))
-    orig = framefit.score_stills(st.held, original)
+    orig = score_stills(st.held, original)
     best_profile = tune.trial_profile(data, BEST)
-    best = framefit.score_stills(st.held, best_profile)
+    best = score_stills(st.held, best_profile)
     # measured: original 9/12 hits, 0 false locks; best 12/12 hits, 0 false locks
     assert (orig.hits, orig.false_locks) == (9, 0), orig.to_dict()
     assert best.hits >= orig.hits + 2 and best.false_locks <= orig.false_locks, best.to_dict()
     assert best.objective() > orig.objective() and best.auc > orig.auc
     # the tuning frames agree (original 18/25, 2 false locks)
-    tr_o = framefit.score_stills(st.train, original)
-    tr_b = framefit.score_stills(st.train, best_profile)
+    tr_o = score_stills(st.train, original)
+    tr_b = score_stills(st.train, best_profile)
     assert tr_b.objective() > tr_o.objective()
     # and the model still runs on the camera within twice the gaussian's per-cell cost
-    from balloon_cli.colour_models import op_counts
-    from balloon_cli.mainpy import render_main
+    from balloon_cli.colour.mixture import op_counts
+    from balloon_cli.firmware.mainpy import render_main
     from balloon_cli.pipeline import params_from_profile
 
     assert op_counts(params_from_profile(best_profile)).worst_ratio <= 2.0
@@ -76,8 +78,8 @@ def test_colour_models_on_held_out_frames(data, shared_data, tmp_path):
     """The comparison table of benchmarks/bench_real_models.py, held-out columns pinned:
     (hits, false locks, misses) of the 12 held-out frames and the worst-case per-cell
     operations over the gaussian's, for each colour model."""
-    from balloon_cli.calibration import fit_files
-    from balloon_cli.colour_models import op_counts
+    from balloon_cli.colour.fit import fit_files
+    from balloon_cli.colour.mixture import op_counts
     from balloon_cli.pipeline import params_from_profile
 
     (st,) = data.stills
@@ -103,7 +105,7 @@ def test_colour_models_on_held_out_frames(data, shared_data, tmp_path):
     }
     got = {}
     for name, prof in models.items():
-        s = framefit.score_stills(st.held, prof)
+        s = score_stills(st.held, prof)
         ratio = op_counts(params_from_profile(prof)).worst_ratio
         got[name] = (s.hits, s.false_locks, s.misses, round(ratio, 2))
     # measured (held-out hits, false locks, misses of 12; ops x the gaussian's worst case)

@@ -69,7 +69,7 @@ def gains(
     as_json: bool = typer.Option(False, "--json", help="Print the registers as JSON."),
 ) -> None:
     """Let AWB/AE settle on the camera, read the GC2145 gain registers into a profile."""
-    from balloon_cli.gains import read_gains, store_gains
+    from balloon_cli.firmware.gains import read_gains, store_gains
 
     target = profiles.resolve(profile, for_writing=True)
     base = profiles.load(target) if target.exists() else profiles.Profile.new(target.stem)
@@ -113,7 +113,7 @@ def sample(
 ) -> None:
     """Stream LAB A/B cell means from the live camera into a CSV (Ctrl-C stops and keeps all)."""
     from balloon_cli.errors import Interrupted, SampleError
-    from balloon_cli.sampling import SIDES, CsvRecorder, run_sampling
+    from balloon_cli.firmware.sample import SIDES, CsvRecorder, run_sampling
 
     if side not in SIDES:
         raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")

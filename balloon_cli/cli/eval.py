@@ -15,10 +15,10 @@ from rich.table import Table
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE
-from balloon_cli.metrics import FAIL_UNDER_METRICS, Scores, check_fail_under
+from balloon_cli.scoring.metrics import FAIL_UNDER_METRICS, Scores, check_fail_under
 
 if TYPE_CHECKING:
-    from balloon_cli.evaluate import EvalReport
+    from balloon_cli.scoring.eval import EvalReport
 
 COMPARE_CHOICES = ("legacy",)
 
@@ -164,7 +164,7 @@ def eval_(
     Without ground truth it reports detections, lock time, lock switches and the
     jitter of the locked track. With --truth it also scores the track: precision at
     20 px, success AUC, recall, false-lock rate, target switches, re-acquisition
-    time and MOTA (see balloon_cli.metrics for the rules).
+    time and MOTA (see balloon_cli.scoring.metrics for the rules).
     """
     if compare is not None and compare not in COMPARE_CHOICES:
         raise _usage(f"--compare: unknown value {compare!r} "
@@ -182,7 +182,7 @@ def eval_(
                       margin_px=margin, plot_dir=plot)
     if compare is not None:
         kwargs.update(compare_legacy=True)
-    from balloon_cli.evaluate import evaluate  # here: it loads the detector (OpenCV, imlib)
+    from balloon_cli.scoring.eval import evaluate  # here: it loads the detector (OpenCV, imlib)
 
     if not as_json and _console.err.is_terminal:
         with Progress(TextColumn("eval"), BarColumn(), MofNCompleteColumn(),

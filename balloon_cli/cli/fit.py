@@ -9,9 +9,9 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from balloon_cli.calibration import fit_files
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
+from balloon_cli.colour.fit import fit_files
 
 
 @app.command()

@@ -51,7 +51,7 @@ def flash(
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
 ) -> None:
     """Render main.py from a profile, deploy it to the camera, and check that it runs."""
-    from balloon_cli import deploy
+    from balloon_cli.firmware import flash as flashing
 
     steps = Progress(TextColumn("{task.description}"), BarColumn(), DownloadColumn(),
                      TransferSpeedColumn(), console=_console.err, transient=True,
@@ -68,13 +68,13 @@ def flash(
         if restore:
             if profile or dry_run or output or drive:
                 raise _usage("--restore takes only --port, --no-reset and --json")
-            result = deploy.restore(port, reset=not no_reset, on_step=on_step)
+            result = flashing.restore(port, reset=not no_reset, on_step=on_step)
         else:
             if not profile:
                 raise _usage("--profile is required (or pass --restore)")
-            result = deploy.flash(profiles.load_named(profile), port=port, dry_run=dry_run,
-                                  output=output, drive=drive, reset=not no_reset,
-                                  progress=on_progress, on_step=on_step)
+            result = flashing.flash(profiles.load_named(profile), port=port, dry_run=dry_run,
+                                    output=output, drive=drive, reset=not no_reset,
+                                    progress=on_progress, on_step=on_step)
     if as_json:
         _console.out.print_json(json.dumps(result.to_dict()))
         return
@@ -123,7 +123,7 @@ def monitor(
     from rich.live import Live
 
     from balloon_cli.device import open_transport
-    from balloon_cli.monitor import monitor as run_monitor
+    from balloon_cli.firmware.monitor import monitor as run_monitor
 
     def emit(obj: dict) -> None:
         sys.stdout.write(json.dumps(obj) + "\n")
@@ -208,7 +208,7 @@ def sim(
 ) -> None:
     """Run a camera script on video frames in the emulator (no camera, no serial link) and
     print what it prints."""
-    from balloon_cli.sim import sim as run_sim
+    from balloon_cli.firmware.sim import sim as run_sim
 
     if len(args) > 2:
         raise _usage("too many arguments: expected [SCRIPT] VIDEO")

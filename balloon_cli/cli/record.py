@@ -52,7 +52,7 @@ def record(
     camera_frame are frames dropped because they arrived garbled.
     """
     from balloon_cli.device import open_transport
-    from balloon_cli.record import Recorder, check_options, run_recording
+    from balloon_cli.firmware.record import Recorder, check_options, run_recording
 
     if output is None:
         _usage("missing option '-o' / '--output' (a .mp4 file, or a DIR/ for image files)")

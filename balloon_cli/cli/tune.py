@@ -13,7 +13,7 @@ from rich.table import Table
 from balloon_cli import profile as profiles
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
-from balloon_cli.tune import OBJECTIVES, PARAMETERS, tune as run_tune
+from balloon_cli.scoring.tune import OBJECTIVES, PARAMETERS, tune as run_tune
 
 
 @app.command()

@@ -92,7 +92,7 @@ def params_from_profile(profile: Profile) -> dict[str, Any]:
     }
     assert tuple(out) == PARAM_KEYS
     if not colour.is_plain_gaussian:
-        from balloon_cli.colour_models import model_params
+        from balloon_cli.colour.mixture import model_params
 
         out.update(model_params(colour, out["threshold"]))
         assert tuple(out) == PARAM_KEYS + MODEL_PARAM_KEYS

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from balloon_cli import profile as profiles
-from balloon_cli.monitor import frame_line_body
+from balloon_cli.firmware.monitor import frame_line_body
 from balloon_cli.pipeline import Detector
 from balloon_cli.video import open_source
 

@@ -10,8 +10,8 @@ import pytest
 
 from balloon_cli import __version__
 from balloon_cli import profile as profiles
-from balloon_cli.firmware import FirmwareError
-from balloon_cli.mainpy import check_micropython_syntax, render_main
+from balloon_cli.firmware.mainpy import check_micropython_syntax, render_main
+from balloon_cli.firmware.templates import FirmwareError
 from balloon_cli.pipeline import params_from_profile, portable_source
 
 from .clips import IDENTITY_GAINS, green
@@ -118,7 +118,7 @@ def test_render_and_validate_is_fast():
 
 
 def test_invalid_micropython_is_reported(monkeypatch):
-    from balloon_cli import mainpy
+    from balloon_cli.firmware import mainpy
 
     monkeypatch.setattr(mainpy, "portable_source", lambda: "def broken(:\n    pass\n")
     with pytest.raises(FirmwareError, match="main.py uses syntax MicroPython lacks: main.py:"):

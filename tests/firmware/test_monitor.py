@@ -12,10 +12,10 @@ from hypothesis import strategies as st
 
 from balloon_cli.device import open_transport
 from balloon_cli.device.emulator import registry
-from balloon_cli.mainpy import render_main
-from balloon_cli.monitor import (FrameLine, frame_line_body, line_check, monitor,
-                                 parse_frame_line, parse_header)
-from balloon_cli.sim import run_script
+from balloon_cli.firmware.mainpy import render_main
+from balloon_cli.firmware.monitor import (FrameLine, frame_line_body, line_check, monitor,
+                                          parse_frame_line, parse_header)
+from balloon_cli.firmware.sim import run_script
 
 from .clips import frame_lines, green
 

@@ -15,12 +15,12 @@ import dataclasses
 
 import pytest
 
-from balloon_cli.deploy import flash
 from balloon_cli.device import open_transport
-from balloon_cli.evaluate import evaluate
-from balloon_cli.mainpy import render_main
-from balloon_cli.monitor import frame_line_body, monitor, parse_frame_line
-from balloon_cli.sim import run_script
+from balloon_cli.firmware.flash import flash
+from balloon_cli.firmware.mainpy import render_main
+from balloon_cli.firmware.monitor import frame_line_body, monitor, parse_frame_line
+from balloon_cli.firmware.sim import run_script
+from balloon_cli.scoring.eval import evaluate
 
 from .clips import IDENTITY_GAINS, camera_body, frame_lines, green, host_bodies
 

@@ -10,8 +10,8 @@ import pytest
 
 from balloon_cli.device.emulator import registry
 from balloon_cli.errors import VideoError
+from balloon_cli.firmware.sim import SimError, run_script, sim
 from balloon_cli.pipeline.measure import to_rgb565
-from balloon_cli.sim import SimError, run_script, sim
 from balloon_cli.video import open_source
 
 USER_SCRIPT = """\

@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from balloon_cli.evaluate import CSV_COLUMNS, evaluate
 from balloon_cli.pipeline import Detector
+from balloon_cli.scoring.eval import CSV_COLUMNS, evaluate
 
 from .synth import disc_centre, disc_frame, disc_profile, write_clip
 

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from balloon_cli import colour, profile as profiles, samples
-from balloon_cli.evaluate import evaluate
+from balloon_cli import profile as profiles
+from balloon_cli.colour import gaussian, samples
+from balloon_cli.scoring.eval import evaluate
 
 LABELS = Path(__file__).resolve().parents[1] / "data" / "nicla_labels.csv"
 pytestmark = pytest.mark.shared_data
@@ -27,7 +28,7 @@ def _labels() -> dict[str, tuple[int, int, int, int]]:
 
 def _green_profile(shared_data: Path, *, legacy: bool, framesize: str) -> profiles.Profile:
     ab = samples.read_samples(shared_data / "samples" / "green_center.txt").ab
-    fit = colour.fit_gaussian(ab, 0.2)
+    fit = gaussian.fit_gaussian(ab, 0.2)
     c = profiles.Colour(mean=tuple(fit.mean), covariance=tuple(map(tuple, fit.covariance)),
                         epsilon=0.2, n_samples=fit.n_samples)
     p = profiles.Profile.new("green", legacy=legacy).with_colour(c)

@@ -1,0 +1,252 @@
+"""Fitting a colour model from sample files into a profile: the core of `balloon fit`."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from balloon_cli import profile as profiles
+from balloon_cli.colour.gaussian import GaussianFit, ellipse_axes, fit_gaussian, pass_share
+from balloon_cli.colour.samples import SampleSet, read_samples
+from balloon_cli.errors import FitError, ProfileError
+from balloon_cli.fsio import atomic_write_bytes, atomic_write_text
+
+DEFAULT_EPSILON = 0.2
+DEFAULT_BACKGROUND_WEIGHT = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class FitReport:
+    """What `balloon fit` did.
+
+    Attributes:
+        profile_path: the profile written.
+        created: True when the profile did not exist before.
+        profile: the profile as written.
+        fit: the fitted model.
+        samples: the samples read.
+        threshold: the detector threshold T of the profile.
+        pass_share: share of the samples the detector's per-cell decision passes.
+        plot_path: the PNG written, or None.
+        mixture: the EM fit (``mixture`` model), or None.
+        background_samples: how many background samples were fitted.
+        background_pass_share: share of them that still pass (lower is better), or None.
+    """
+
+    profile_path: Path
+    created: bool
+    profile: profiles.Profile
+    fit: GaussianFit
+    samples: SampleSet
+    threshold: float
+    pass_share: float
+    plot_path: Path | None
+    mixture: Any = None
+    background_samples: int = 0
+    background_pass_share: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary."""
+        major, minor, angle = ellipse_axes(self.fit.model_covariance)
+        colour = self.profile.require_colour()
+        return {
+            "profile": str(self.profile_path),
+            "created": self.created,
+            "name": self.profile.name,
+            "n_samples": self.fit.n_samples,
+            "n_dropped": self.fit.n_dropped,
+            "drop_reason": self.fit.drop_reason,
+            "lines_skipped": self.samples.lines_skipped,
+            "skipped_examples": [list(x) for x in self.samples.skipped_examples],
+            "mean": list(colour.mean),
+            "covariance": [list(r) for r in colour.covariance],
+            "epsilon": colour.epsilon,
+            "precision": [list(r) for r in colour.precision],
+            "sigma_major": major,
+            "sigma_minor": minor,
+            "angle_deg": angle,
+            "threshold": self.threshold,
+            "pass_share": self.pass_share,
+            "sources": [{"file": f, "sha256": h} for f, h in self.samples.sources],
+            "plot": str(self.plot_path) if self.plot_path else None,
+            "model": colour.model,
+            "components": [{"weight": k.weight, "mean": list(k.mean),
+                            "covariance": [list(r) for r in k.covariance]}
+                           for k in colour.components],
+            "bic": None if self.mixture is None else
+            {str(k): v for k, v in self.mixture.bic.items()},
+            "background": None if colour.background is None else {
+                "weight": colour.background.weight,
+                "n_samples": colour.background.n_samples,
+                "components": len(colour.background.components),
+                "pass_share": self.background_pass_share},
+        }
+
+
+def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = None,
+              name: str | None = None, epsilon: float | None = None, robust: bool = False,
+              plot: str | os.PathLike[str] | None = None, model: str = "gaussian",
+              components: int | None = None,
+              background: Sequence[str | os.PathLike[str]] = (),
+              background_weight: float = DEFAULT_BACKGROUND_WEIGHT,
+              background_components: int | None = 1,
+              frames: str | os.PathLike[str] | None = None,
+              boxes: str | os.PathLike[str] | None = None, label: str = "green",
+              holdout_every: int = 0, seed: int = 0) -> FitReport:
+    """Read sample files (or labelled frames), fit a colour model and write it into a profile.
+
+    Nothing is written unless everything succeeds: samples are read, the model fitted and
+    the profile and plot rendered in memory first, then written atomically.
+
+    Args:
+        paths: sample files (CSV or legacy text); may be empty with `frames`.
+        output: ``--profile``-style name or path; default: the first file's stem (with
+            `frames`: the label).
+        name: the profile's name; default: the existing profile's, else the output's stem.
+        epsilon: looseness; None means the seed's 0.2. Passing it explicitly also accepts
+            identical or collinear samples.
+        robust: drop outliers (see :func:`balloon_cli.colour.gaussian.fit_gaussian`; gaussian
+            only).
+        plot: write a PNG of the fit here.
+        model: ``gaussian`` (the seed's) or ``mixture`` (EM, see
+            :mod:`balloon_cli.colour.mixture`).
+        components: the mixture's K (None: chosen by BIC).
+        background: sample files of what must not match (white walls, curtains, ...).
+        background_weight: the background's suppression strength.
+        background_components: the background model's K (None: by BIC).
+        frames: a frame folder or video whose labelled frames give the samples: cells inside
+            `label` boxes are positives, cells touching none are background
+            (:func:`balloon_cli.colour.frames.cell_samples`).
+        boxes: the boxes file for `frames`.
+        holdout_every: leave every n-th labelled frame out of the fit (see
+            :func:`balloon_cli.truth.boxes.split_names`; 0 uses all).
+
+    Raises:
+        SampleError, FitError, ProfileError, OutputError, TruthError, VideoError.
+    """
+    if model not in profiles.COLOUR_MODELS:
+        raise FitError(f"--model = {model!r} is invalid: must be one of "
+                       f"{', '.join(profiles.COLOUR_MODELS)}")
+    if (frames is None) != (boxes is None):
+        raise FitError("--frames and --boxes go together",
+                       hint="balloon fit --frames DIR --boxes labels.csv")
+    if frames is None and not paths:
+        raise FitError("no sample files", hint="balloon fit SAMPLES.csv, or --frames DIR "
+                                               "--boxes labels.csv")
+    stem = label if frames is not None and not paths else Path(os.fspath(paths[0])).stem
+    target = profiles.resolve(output if output else stem, for_writing=True)
+    existing_text: str | None = None
+    if target.exists():
+        existing = profiles.load(target)  # an invalid profile is reported, never overwritten
+        existing_text = target.read_text(encoding="utf-8")
+        base = existing.renamed(name) if name else existing
+    else:
+        base = profiles.Profile.new(name or target.stem)
+    bg_ab = None
+    bg_sources: list[profiles.Source] = []
+    if frames is not None:
+        from balloon_cli.colour.frames import cell_samples
+        from balloon_cli.truth.boxes import load_boxes, load_frames, split_names
+
+        table = load_boxes(boxes)  # type: ignore[arg-type]
+        keep, _ = split_names(table.names(), holdout_every)
+        stills = load_frames(frames, table, keep)
+        cells = cell_samples(stills, base, label=label)  # base's grid and framesize
+        if cells.positive.shape[0] < 3:
+            raise FitError(f"the {len(stills)} frames have {cells.positive.shape[0]} grid "
+                           f"cells inside {label!r} boxes: too few to fit",
+                           hint="check --label and the boxes file")
+        box_src = (Path(os.fspath(boxes)).name, table.sha256)  # type: ignore[arg-type]
+        samples = SampleSet(ab=cells.positive, sources=(box_src,), format="frames",
+                            lines_skipped=0, skipped_examples=())
+        if paths:
+            extra = read_samples(paths)
+            samples = SampleSet(ab=np.vstack([samples.ab, extra.ab]),
+                                sources=samples.sources + extra.sources, format="mixed",
+                                lines_skipped=extra.lines_skipped,
+                                skipped_examples=extra.skipped_examples)
+        bg_ab = cells.background
+        bg_sources.append(profiles.Source(file=box_src[0], sha256=box_src[1]))
+    else:
+        samples = read_samples(paths)
+    if background:
+        bgs = read_samples(background)
+        bg_ab = bgs.ab if bg_ab is None else np.vstack([bg_ab, bgs.ab])
+        bg_sources.extend(profiles.Source(file=f, sha256=h) for f, h in bgs.sources)
+    eps = DEFAULT_EPSILON if epsilon is None else epsilon
+    fit = fit_gaussian(samples.ab, eps, robust=robust and model == "gaussian",
+                       allow_singular=epsilon is not None)
+    sources = tuple(profiles.Source(file=f, sha256=h) for f, h in samples.sources)
+    bg_model = None
+    mixture = None
+    if bg_ab is not None and bg_ab.shape[0] > 0:
+        from balloon_cli.colour.mixture import fit_background
+
+        bg_model = fit_background(bg_ab, weight=background_weight, k=background_components,
+                                  seed=seed, sources=bg_sources)
+    if model == "mixture":
+        from balloon_cli.colour.mixture import fit_mixture, mixture_colour
+
+        room = profiles.MAX_TOTAL_COMPONENTS - (len(bg_model.components) if bg_model else 0)
+        if components is not None and components > room:
+            raise FitError(f"--components = {components} is invalid with a "
+                           f"{len(bg_model.components) if bg_model else 0}-component "
+                           f"background: colour and background components together must be at "
+                           f"most {profiles.MAX_TOTAL_COMPONENTS}")
+        mixture = fit_mixture(samples.ab[fit.kept], components, max_k=room, seed=seed)
+        colour = mixture_colour(samples.ab, mixture, epsilon=eps, sources=sources,
+                                background=bg_model)
+        if mixture.k == 1:  # BIC chose one Gaussian: the plain fit, as the gaussian writes it
+            colour = dataclasses.replace(colour, mean=_pair(fit.mean),
+                                         covariance=_matrix(fit.covariance),
+                                         n_samples=fit.n_samples)
+    else:
+        colour = profiles.Colour(
+            mean=_pair(fit.mean), covariance=_matrix(fit.covariance), epsilon=eps,
+            n_samples=fit.n_samples, sources=sources, background=bg_model)
+    new = base.with_colour(colour)
+    threshold = new.detector.threshold
+    if existing_text is None:
+        text = profiles.dumps(new)
+    else:
+        text = profiles.replace_section_text(existing_text, new, "colour", origin=str(target))
+        if name:
+            text = profiles.replace_section_text(text, new, "profile", origin=str(target))
+    png = None
+    if plot is not None:
+        from balloon_cli.colour.plot import fit_png
+
+        png = fit_png(samples.ab, fit, threshold, title=f"profile {new.name!r}")
+    if profiles.loads(text, origin=str(target)) != new:  # pragma: no cover - a bug guard
+        raise ProfileError(f"internal error: {target} would not read back as written")
+    atomic_write_text(target, text)
+    plot_path = None
+    if png is not None:
+        plot_path = Path(plot)
+        atomic_write_bytes(plot_path, png)
+    from balloon_cli.colour.mixture import cell_pass
+    from balloon_cli.pipeline import params_from_profile
+
+    params = params_from_profile(new)
+    share = pass_share(samples.ab, fit, threshold) if colour.is_plain_gaussian else \
+        float(np.mean(cell_pass(samples.ab, params)))
+    bg_share = None if bg_ab is None or bg_ab.shape[0] == 0 else \
+        float(np.mean(cell_pass(bg_ab, params)))
+    return FitReport(profile_path=target, created=existing_text is None, profile=new, fit=fit,
+                     samples=samples, threshold=threshold, pass_share=share, plot_path=plot_path,
+                     mixture=mixture, background_samples=0 if bg_ab is None else
+                     int(bg_ab.shape[0]), background_pass_share=bg_share)
+
+
+def _pair(v: Any) -> tuple[float, float]:
+    return (float(v[0]), float(v[1]))
+
+
+def _matrix(m: Any) -> profiles.Matrix2:
+    return ((float(m[0, 0]), float(m[0, 1])), (float(m[1, 0]), float(m[1, 1])))

@@ -1,0 +1,90 @@
+"""Figures rendered to PNG bytes (matplotlib, headless Agg backend; no I/O here)."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from balloon_cli.colour.gaussian import GaussianFit, ellipse_axes, threshold_m2
+
+#: At most this many dropped samples are drawn as crosses.
+MAX_DOTS = 20_000
+
+
+def _figure():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(6.4, 5.6), dpi=100, layout="constrained")
+
+
+def _ellipse(ax, mean, cov, scale: float, **kwargs) -> None:
+    from matplotlib.patches import Ellipse
+
+    major, minor, angle = ellipse_axes(cov)
+    ax.add_patch(Ellipse(xy=(float(mean[0]), float(mean[1])), width=2 * scale * major,
+                         height=2 * scale * minor, angle=angle, fill=False, **kwargs))
+
+
+def fit_png(ab: NDArray[np.floating], fit: GaussianFit, threshold: float, title: str) -> bytes:
+    """The samples in the A/B plane with 1/2/3-sigma ellipses and the detection threshold.
+
+    Args:
+        ab: (n, 2) samples the fit saw (robust fitting marks the dropped ones).
+        fit: the fitted model.
+        threshold: the detector's confidence threshold T; its contour is drawn dashed.
+        title: the figure title.
+
+    Returns:
+        PNG bytes.
+    """
+    fig = _figure()
+    ax = fig.add_subplot()
+    ab = np.asarray(ab, dtype=np.float64)
+    cov = fit.model_covariance
+    major, minor, angle = ellipse_axes(cov)
+    reach = 3.5 * major
+    lo_a, hi_a = fit.mean[0] - reach, fit.mean[0] + reach
+    lo_b, hi_b = fit.mean[1] - reach, fit.mean[1] + reach
+    # Cell means are integers, so many samples coincide: show counts, not dots.
+    from matplotlib.colors import LogNorm
+
+    kept = ab[fit.kept]
+    if np.array_equal(kept, np.round(kept)):  # one bin per integer value
+        bins = [np.arange(math.floor(lo) - 0.5, math.ceil(hi) + 1.5) for lo, hi in
+                ((lo_a, hi_a), (lo_b, hi_b))]
+    else:
+        bins = [np.linspace(lo_a, hi_a, 81), np.linspace(lo_b, hi_b, 81)]
+    *_, image = ax.hist2d(kept[:, 0], kept[:, 1], bins=bins, cmap="Greens", norm=LogNorm(),
+                          cmin=1)
+    fig.colorbar(image, ax=ax, label=f"samples per bin (n = {fit.n_samples})", shrink=0.8)
+    dropped = np.flatnonzero(~fit.kept)
+    if dropped.size:
+        if dropped.size > MAX_DOTS:
+            dropped = np.sort(np.random.default_rng(0).choice(dropped, MAX_DOTS, replace=False))
+        ax.scatter(ab[dropped, 0], ab[dropped, 1], s=10, marker="x", color="tab:red",
+                   linewidths=0.8, label=f"dropped by --robust ({fit.n_dropped})")
+    for k in (1, 2, 3):
+        _ellipse(ax, fit.mean, cov, k, color="black", linewidth=1.6 - 0.4 * k,
+                 label="1, 2, 3σ" if k == 1 else None)
+    _ellipse(ax, fit.mean, cov, math.sqrt(threshold_m2(threshold)), color="tab:blue",
+             linestyle="--", linewidth=1.4, label=f"confidence = T ({threshold:.3f})")
+    ax.plot([fit.mean[0]], [fit.mean[1]], "k+", markersize=10)
+    ax.set_xlim(lo_a, hi_a)
+    ax.set_ylim(lo_b, hi_b)
+    ax.set_aspect("equal")
+    ax.set_xlabel("A (green − / red +)")
+    ax.set_ylabel("B (blue − / yellow +)")
+    ax.set_title(f"{title}\nμ = ({fit.mean[0]:.2f}, {fit.mean[1]:.2f}), "
+                 f"σ = {major:.2f} × {minor:.2f} at {angle:.0f}°, ε = {fit.epsilon:g}",
+                 fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()

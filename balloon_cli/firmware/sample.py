@@ -1,0 +1,285 @@
+"""`balloon sample`: stream LAB A/B cell means from the camera into a CSV.
+
+The camera runs ``firmware_templates/sample.py.j2`` (the seed's sampler: a 21 x 28 grid, the
+3 x 3 block of cells around row 10 and the side's column) and prints one checked line per
+frame. The host parses lines as they arrive; a garbled line is counted and skipped. Rows
+go to ``FILE.part`` as soon as a frame is complete (flushed), and the file is renamed into
+place when sampling stops for any reason — done, Ctrl-C or unplugged — so nothing received
+is lost and a half-written file never replaces a good one.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from balloon_cli.colour.samples import CSV_COLUMNS
+from balloon_cli.device.session import stream_script
+from balloon_cli.errors import DeviceError, Interrupted, SampleError
+from balloon_cli.firmware import templates
+from balloon_cli.profile import Profile
+
+GRID_ROWS, GRID_COLS = 21, 28
+#: The seed's sampling columns for each side, and its row.
+SIDES = {"left": GRID_COLS // 6, "center": GRID_COLS // 2, "right": (5 * GRID_COLS) // 6}
+ROW = GRID_ROWS // 2
+CELLS = 9
+
+
+@dataclass(frozen=True)
+class SampleFrame:
+    """One frame's 3 x 3 block of (a, b) cell means, in row-major order."""
+
+    frame: int
+    t_ms: int
+    ab: tuple[tuple[int, int], ...]
+
+
+def parse_frame_line(line: str) -> SampleFrame | None:
+    """Parse ``S,<frame>,<ms>,<a0>,<b0>,...,<a8>,<b8>,<check>``; None if garbled."""
+    parts = line.strip().split(",")
+    if len(parts) != 3 + 2 * CELLS + 1 or parts[0] != "S":
+        return None
+    try:
+        values = [int(p) for p in parts[1:]]
+    except ValueError:
+        return None
+    *numbers, check = values
+    if sum(numbers) & 0xFFFF != check or numbers[0] < 0 or numbers[1] < 0:
+        return None
+    if not all(-128 <= v <= 127 for v in numbers[2:]):
+        return None
+    pairs = tuple((numbers[2 + 2 * i], numbers[3 + 2 * i]) for i in range(CELLS))
+    return SampleFrame(frame=numbers[0], t_ms=numbers[1], ab=pairs)
+
+
+class _LegacyText:
+    """The seed's sampler output beside the CSV: three ``(a, b), `` tuples per line, three
+    lines per frame; written to ``FILE.part`` and renamed on commit, like the CSV."""
+
+    def __init__(self, path: Path, *, append: bool, overwrite: bool) -> None:
+        self.path = path
+        self.part = path.with_name(path.name + ".part")
+        if self.part.exists():
+            raise SampleError(f"{self.part} is left over from an interrupted run",
+                              hint="keep it under another name, or delete it")
+        if path.exists() and not (append or overwrite):
+            raise SampleError(f"{path} exists",
+                              hint="pass --append to add to it or --force to replace it")
+        try:
+            if append and path.exists():
+                shutil.copyfile(path, self.part)
+            self._handle = self.part.open("a" if append else "w", encoding="utf-8",
+                                          newline="\n")
+        except OSError as exc:
+            raise SampleError(f"cannot write {self.part}: {exc.strerror or exc}") from None
+
+    def write_frame(self, frame: SampleFrame) -> None:
+        for i in range(0, CELLS, 3):
+            self._handle.write("".join(f"({a}, {b}), " for a, b in frame.ab[i:i + 3]).rstrip()
+                               + "\n")
+        self._handle.flush()
+
+    def commit(self) -> None:
+        os.fsync(self._handle.fileno())
+        self._handle.close()
+        os.replace(self.part, self.path)
+
+    def discard(self) -> None:
+        self._handle.close()
+        self.part.unlink(missing_ok=True)
+
+
+class CsvRecorder:
+    """Appends sample rows to ``FILE.part`` and renames it to ``FILE`` on :meth:`commit`.
+
+    Args:
+        path: the CSV to create.
+        append: add to an existing FILE (its rows are copied into the .part first).
+        overwrite: replace an existing FILE.
+
+    Raises:
+        SampleError: FILE exists and neither flag is given; a leftover ``FILE.part`` exists;
+            the existing FILE is not a sample CSV balloon can append to.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, append: bool = False,
+                 overwrite: bool = False, legacy_text: bool = False) -> None:
+        self.path = Path(path)
+        self.part = self.path.with_name(self.path.name + ".part")
+        self.rows = 0
+        self._legacy: _LegacyText | None = None
+        if self.part.exists():
+            raise SampleError(f"{self.part} is left over from an interrupted run",
+                              hint=f"keep it with: mv {self.part} {self.path.with_suffix('')}"
+                                   f"-recovered.csv, or delete it")
+        if self.path.exists() and not (append or overwrite):
+            raise SampleError(f"{self.path} exists",
+                              hint="pass --append to add to it or --force to replace it")
+        header = ",".join(CSV_COLUMNS) + "\n"
+        try:
+            if append and self.path.exists():
+                with self.path.open("r", encoding="utf-8") as existing:
+                    first = existing.readline()
+                if first.strip() != header.strip():
+                    raise SampleError(f"cannot append to {self.path}: its header is "
+                                      f"{first.strip()!r}, not {header.strip()!r}",
+                                      hint="write to a new file and pass both to balloon fit")
+                shutil.copyfile(self.path, self.part)
+                self._handle = self.part.open("a", encoding="utf-8", newline="\n")
+            else:
+                self._handle = self.part.open("w", encoding="utf-8", newline="\n")
+                self._handle.write(header)
+                self._handle.flush()
+        except OSError as exc:
+            raise SampleError(f"cannot write {self.part}: {exc.strerror or exc}") from None
+        if legacy_text:
+            try:
+                self._legacy = _LegacyText(self.path.with_suffix(".txt"), append=append,
+                                           overwrite=overwrite)
+            except SampleError:
+                self.discard()
+                raise
+
+    @property
+    def closed(self) -> bool:
+        """True once committed or discarded."""
+        return self._handle.closed
+
+    def write_frame(self, frame: SampleFrame, side: str, row: int, col: int) -> None:
+        """Write the frame's nine rows and flush them to the OS."""
+        t = f"{frame.t_ms / 1000:.3f}"
+        lines = []
+        for i, (a, b) in enumerate(frame.ab):
+            r, c = row + i // 3 - 1, col + i % 3 - 1
+            lines.append(f"{a},{b},{frame.frame},{r},{c},{side},{t}\n")
+        self._handle.write("".join(lines))
+        self._handle.flush()
+        self.rows += len(lines)
+        if self._legacy is not None:
+            self._legacy.write_frame(frame)
+
+    def commit(self) -> Path:
+        """fsync and rename FILE.part to FILE; returns FILE."""
+        self._handle.flush()
+        os.fsync(self._handle.fileno())
+        self._handle.close()
+        os.replace(self.part, self.path)
+        if self._legacy is not None:
+            self._legacy.commit()
+        return self.path
+
+    def discard(self) -> None:
+        """Close and delete FILE.part (nothing was recorded)."""
+        self._handle.close()
+        self.part.unlink(missing_ok=True)
+        if self._legacy is not None:
+            self._legacy.discard()
+
+    @property
+    def legacy_path(self) -> Path | None:
+        """The seed's-format text file written beside the CSV, if asked for."""
+        return None if self._legacy is None else self._legacy.path
+
+
+@dataclass(frozen=True)
+class SampleRun:
+    """What a sampling session produced.
+
+    Attributes:
+        path: the CSV written, or None if no frame arrived.
+        frames: complete frames received.
+        rows: CSV rows written (9 per frame; with --append, only this session's).
+        garbled: lines that failed their check and were skipped.
+        stopped: ``done``, ``interrupted`` or ``disconnected``.
+        error: the device error that ended the session, if any.
+    """
+
+    path: Path | None
+    frames: int
+    rows: int
+    garbled: int
+    stopped: str
+    error: DeviceError | None = None
+
+
+@dataclass(frozen=True)
+class SampleProgress:
+    """Where a sampling session is: frames and pairs so far, garbled lines, the running mean
+    (a, b) of the pairs (None before the first frame) and the camera time in seconds."""
+
+    frames: int
+    pairs: int
+    garbled: int
+    mean_ab: tuple[float, float] | None
+    camera_s: float
+
+
+def render_script(profile: Profile, side: str, *, frames: int = 0, duration_s: float = 0) -> str:
+    """The camera script for one sampling session (validated MicroPython)."""
+    if side not in SIDES:
+        raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
+    gains = profile.camera.gains
+    source = templates.render(
+        "sample.py.j2", framesize=profile.camera.framesize, fov_wide=profile.camera.fov_wide,
+        grid_rows=GRID_ROWS, grid_cols=GRID_COLS, row=ROW, col=SIDES[side], frames=int(frames),
+        duration_ms=int(duration_s * 1000),
+        gains=None if gains is None else {k: getattr(gains, k) for k in gains.__dataclass_fields__},
+    )
+    templates.validate_micropython(source, "sample.py")
+    return source
+
+
+def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, *,
+                 frames: int = 0, duration_s: float = 0,
+                 progress: Callable[[SampleProgress], None] | None = None) -> SampleRun:
+    """Run the sampler on the camera and record every frame that arrives intact.
+
+    Stops when the camera has sent `frames` frames or `duration_s` seconds of them (0: until
+    Ctrl-C), on Ctrl-C (the camera's script is interrupted too) or when the link drops. The
+    CSV is committed in every case where at least one frame arrived.
+
+    Args:
+        transport: an open :class:`balloon_cli.device.Transport`.
+        progress: called with a :class:`SampleProgress` after every line.
+
+    Raises:
+        KeyboardInterrupt: after the CSV is committed, so the CLI can exit 130.
+    """
+    script = render_script(profile, side, frames=frames, duration_s=duration_s)
+    col = SIDES[side]
+    counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0}
+
+    def on_line(line: bytes) -> None:
+        text = line.decode("utf-8", "replace").strip()
+        if not text or text.startswith(("BALLOON-SAMPLE", "BALLOON-DONE", "WARNING")):
+            return
+        frame = parse_frame_line(text)
+        if frame is None:
+            counts["garbled"] += 1
+        else:
+            recorder.write_frame(frame, side, ROW, col)
+            counts["frames"] += 1
+            counts["sum_a"] += sum(a for a, _ in frame.ab)
+            counts["sum_b"] += sum(b for _, b in frame.ab)
+            counts["ms"] = frame.t_ms
+        if progress is not None:
+            pairs = counts["frames"] * CELLS
+            mean = (counts["sum_a"] / pairs, counts["sum_b"] / pairs) if pairs else None
+            progress(SampleProgress(counts["frames"], pairs, counts["garbled"], mean,
+                                    counts["ms"] / 1000))
+
+    stopped, error = stream_script(transport, script, on_line)
+    path = None
+    if recorder.rows:
+        path = recorder.commit()
+    else:
+        recorder.discard()
+    run = SampleRun(path=path, frames=counts["frames"], rows=recorder.rows,
+                    garbled=counts["garbled"], stopped=stopped, error=error)
+    if stopped == "interrupted":
+        raise Interrupted(run)
+    return run

@@ -1,0 +1,207 @@
+"""`balloon sim`: run an OpenMV script on video frames in the emulator, without a serial link.
+
+The script runs in the emulated camera's MicroPython sandbox (fake ``sensor``/``csi``/
+``image``/``time`` modules backed by :mod:`balloon_cli.imlib`, virtual time); the video is the
+camera's view, frame ``k`` exposed at ``k / fps`` seconds after power-on. What the script
+prints is handed to a callback as it is printed. With ``frames=N`` the run stops cleanly
+when the script asks for snapshot N + 1 (so N snapshots are delivered, the script's own
+camera set-up included).
+
+Example:
+    >>> r = run_script(source, "clip.mp4", frames=50)       # doctest: +SKIP
+    >>> r.stopped, r.snapshots, r.source_frames[:3]          # doctest: +SKIP
+    ('frames', 50, (1, 2, 3))
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from balloon_cli.errors import BalloonError, VideoError
+
+OutputCallback = Callable[[str], None]
+
+
+class SimError(BalloonError):
+    """A script cannot be simulated (unreadable script or video)."""
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """What one simulated run did.
+
+    Attributes:
+        stopped: ``frames`` (the frame limit was reached), ``ended`` (the script returned
+            or called ``sys.exit()``), ``exception`` (it raised; see ``traceback``) or
+            ``reset`` (it called ``machine.reset()``). Ctrl-C raises KeyboardInterrupt.
+        snapshots: frames the script read (``snapshot()`` calls that returned).
+        source_frames: the video frame index each snapshot showed (before looping over
+            the video's length, which is ``video_frames`` once known).
+        video_frames: the number of frames in the video, if the emulator reached its end.
+        output: everything the script printed (``\\n`` line ends), unless a callback took it.
+        traceback: the MicroPython-style traceback when ``stopped == "exception"``.
+        camera_ms: virtual time the run took on the camera, in milliseconds.
+        seconds: wall time of the run.
+    """
+
+    stopped: str
+    snapshots: int
+    source_frames: tuple[int, ...]
+    video_frames: int | None
+    output: str
+    traceback: str
+    camera_ms: float
+    seconds: float
+
+    @property
+    def fps(self) -> float:
+        """Snapshots per second of wall time."""
+        return self.snapshots / self.seconds if self.seconds > 0 else 0.0
+
+
+def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None = None,
+               fps: float | None = None, on_output: OutputCallback | None = None,
+               filename: str = "main.py") -> SimResult:
+    """Run MicroPython `source` on the emulated camera looking at `video`.
+
+    Args:
+        source: the script (e.g. :func:`balloon_cli.firmware.mainpy.render_main`'s output).
+        video: a video file, image-sequence pattern, directory or glob of images (the
+            forms ``balloon eval`` reads); the emulator loops it.
+        frames: stop when the script asks for one snapshot more than this (None: run until
+            the script ends; a detector loop never does).
+        fps: the video's frame rate in virtual time (default: the file's, else 30).
+        on_output: called with text chunks as the script prints them; without it the text
+            is collected in :attr:`SimResult.output`.
+        filename: the name tracebacks use for the script.
+
+    Returns:
+        The :class:`SimResult`.
+
+    Raises:
+        VideoError: the video cannot be opened.
+        ValueError: ``frames`` < 0.
+    """
+    from balloon_cli.device.emulator.board import Emulator, HardReset, PowerOff
+    from balloon_cli.device.emulator.hardware import Hardware
+    from balloon_cli.device.emulator.repl import Firmware
+    from balloon_cli.device.emulator.runtime import EXCEPTION, Runtime
+
+    if frames is not None and frames < 0:
+        raise ValueError(f"frames must be >= 0, got {frames}")
+
+    class FramesDone(PowerOff):
+        """Unwinds the script at the frame limit (a BaseException the sandbox passes on)."""
+
+    chunks: list[str] = []
+    emit = on_output or chunks.append
+
+    class SimBoard(Emulator):
+        """A board with no USB link: prints go to the callback, input() gets EOF."""
+
+        def notify_booted(self) -> None:
+            pass  # never "plugged in": it must not show up as a port
+
+        def write(self, data: bytes) -> None:
+            if data:
+                emit(bytes(data).replace(b"\r\n", b"\n").decode("utf-8", "replace"))
+
+        def getc(self) -> int:
+            raise EOFError("no serial link in balloon sim")
+
+    try:
+        board = SimBoard(video=os.fspath(video), fps=fps)
+    except ValueError as exc:
+        raise VideoError(f"cannot simulate on {video}: {exc}") from None
+    firmware = Firmware(board)
+    hardware = Hardware(board)
+    board.hardware = firmware.hardware = hardware
+    camera = hardware.camera
+    shown: list[int] = []
+
+    def snapshot():
+        if frames is not None and len(shown) >= frames:
+            raise FramesDone()
+        index = camera.skip()
+        frame = camera.render(camera.frames.frame(index))
+        shown.append(index)
+        return frame
+
+    camera.snapshot = snapshot  # the sensor/csi modules call camera.snapshot()
+
+    class SimRuntime(Runtime):
+        """No per-line interrupt checks: without a host nothing can ask for one (and the
+        line tracer costs a fifth of the run); Ctrl-C still reaches CPython directly."""
+
+        def _trace(self, frame, event, arg):
+            return None
+
+    runtime = SimRuntime(firmware)
+    firmware.runtime = runtime
+    t0 = time.perf_counter()
+    traceback = ""
+    try:
+        result = runtime.run(source, filename)
+        if result.status == EXCEPTION:
+            if result.traceback.rstrip().endswith("KeyboardInterrupt:"):
+                raise KeyboardInterrupt
+            stopped, traceback = "exception", result.traceback
+        else:
+            stopped = "ended"  # returned, or sys.exit()
+    except FramesDone:
+        stopped = "frames"
+    except (HardReset, PowerOff):
+        stopped = "reset"  # machine.reset() / machine.bootloader(): the board would restart
+    finally:
+        seconds = time.perf_counter() - t0
+        close = getattr(camera.frames, "close", None)
+        if close is not None:
+            close()
+    length = getattr(camera.frames, "_length", None)
+    return SimResult(stopped=stopped, snapshots=len(shown), source_frames=tuple(shown),
+                     video_frames=length, output="".join(chunks), traceback=traceback,
+                     camera_ms=float(hardware.clock.ms), seconds=seconds)
+
+
+def sim(script: str | os.PathLike[str] | None, video: str | os.PathLike[str], *,
+        frames: int | None = None, profile=None, fps: float | None = None,
+        on_output: OutputCallback | None = None) -> SimResult:
+    """`balloon sim`: run a script file, or the main.py rendered from a profile, on a video.
+
+    Args:
+        script: an OpenMV script file; None to run ``main.py`` rendered from `profile`.
+        video: see :func:`run_script`.
+        frames: stop after this many snapshots (None: no limit).
+        profile: a :class:`~balloon_cli.profile.Profile`, or a name/path to load (only
+            when `script` is None).
+        fps, on_output: see :func:`run_script`.
+
+    Raises:
+        SimError: neither or both of script and profile, or an unreadable script.
+        ProfileError, FirmwareError: the profile's main.py cannot be rendered.
+        VideoError: the video cannot be opened.
+    """
+    if (script is None) == (profile is None):
+        raise SimError("give a SCRIPT or --profile, not both" if script is not None
+                       else "nothing to run: give a SCRIPT or --profile",
+                       hint="balloon sim SCRIPT VIDEO, or balloon sim --profile P VIDEO")
+    if script is not None:
+        path = Path(script)
+        try:
+            source = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise SimError(f"cannot read script {path}: {reason}") from None
+        name = path.name
+    else:
+        from balloon_cli import profile as profiles
+        from balloon_cli.firmware.mainpy import render_main
+
+        prof = profile if isinstance(profile, profiles.Profile) else profiles.load_named(profile)
+        source, name = render_main(prof), "main.py"
+    return run_script(source, video, frames=frames, fps=fps, on_output=on_output,
+                      filename=name)

@@ -1,0 +1,540 @@
+"""`balloon tune`: search detector and colour-model parameters on labelled frames.
+
+Sources are still-frame folders with a boxes file (:mod:`balloon_cli.truth.boxes`, scored
+with the still rule of :mod:`balloon_cli.scoring.stills`) or videos with a ground-truth file
+(:mod:`balloon_cli.truth.formats`, scored by :func:`balloon_cli.scoring.eval.evaluate`'s
+per-frame on-target / false-lock flags). Each source's labelled frames are split into tuning
+and held-out frames (still frames: every ``holdout_every``-th labelled frame; videos: every
+``holdout_every``-th block of ``VIDEO_BLOCK`` frames). The colour model is refitted, per
+trial, only from the tuning frames' cells; trials are ranked by the objective on the tuning
+frames alone, and the held-out score is reported beside it, never used to choose.
+
+Search: seeded random search over a box of parameters (:data:`PARAMETERS`); trial 0 is the
+base profile itself. Trials run on a local process pool, or on a Dask cluster
+(``dask.distributed``) given its address. Core code: no printing; progress via a callback.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import csv
+import dataclasses
+import io
+import math
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from balloon_cli import profile as profiles
+from balloon_cli.colour.frames import cell_samples
+from balloon_cli.errors import BalloonError
+from balloon_cli.fsio import atomic_write_bytes, atomic_write_text
+from balloon_cli.scoring.stills import DEFAULT_REPEATS, score_stills
+from balloon_cli.truth.boxes import (DEFAULT_HOLDOUT_EVERY, DEFAULT_LABEL, LabelledFrame,
+                                     is_boxes_file, load_boxes, load_frames, split_names)
+
+OBJECTIVES = ("hits-2fl", "auc")
+VIDEO_BLOCK = 10
+
+
+class TuneError(BalloonError):
+    """A bad search space, objective or source/truth pairing."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A tunable parameter: where it lives, its default range and scale."""
+
+    name: str
+    lo: float
+    hi: float
+    integer: bool = False
+    log: bool = False
+    section: str = "detector"
+    help: str = ""
+
+
+#: What `--space NAME=LO:HI` may name, with the default ranges searched.
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
+    Parameter("sensitivity", 1.0, 4.0, help="detector.sensitivity (threshold = 0.35 / it)"),
+    Parameter("decay", 0.3, 0.95, help="detector.decay of failing cells"),
+    Parameter("near_boost", 1.0, 3.0, help="detector.near_boost of blobs near the track"),
+    Parameter("solidity_min", 0.0, 0.8, help="detector.solidity_min"),
+    Parameter("aspect_min", 0.2, 0.8, help="detector.aspect_min"),
+    Parameter("aspect_max", 1.5, 4.0, help="detector.aspect_max"),
+    Parameter("elongation_max", 0.5, 1.0, help="detector.elongation_max"),
+    Parameter("epsilon", 0.2, 20.0, log=True, section="colour",
+              help="colour.epsilon (looseness added to every component)"),
+    Parameter("components", 1, 2, integer=True, section="colour",
+              help="mixture K (1 = the gaussian); refitted from the tuning frames"),
+    Parameter("bg_weight", 0.0, 3.0, section="colour",
+              help="colour.background.weight (0 = no background model)"),
+)}
+#: Searched when no --space is given.
+DEFAULT_SPACE = ("sensitivity", "decay", "near_boost", "solidity_min", "aspect_min",
+                 "aspect_max", "epsilon", "components", "bg_weight")
+
+
+def parse_space(items: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """``["sensitivity=1.5:3", "components=1:3"]`` -> {name: (lo, hi)}; empty: the default.
+
+    Raises:
+        TuneError: an unknown name or a bad range, naming the allowed names.
+    """
+    if not items:
+        return {n: (PARAMETERS[n].lo, PARAMETERS[n].hi) for n in DEFAULT_SPACE}
+    out: dict[str, tuple[float, float]] = {}
+    for item in items:
+        name, sep, rng = item.partition("=")
+        name = name.strip()
+        if name not in PARAMETERS:
+            raise TuneError(f"--space {item!r}: unknown parameter {name!r}",
+                            hint="known: " + ", ".join(PARAMETERS))
+        lo_text, sep2, hi_text = rng.partition(":")
+        try:
+            lo, hi = float(lo_text), float(hi_text if sep2 else lo_text)
+        except ValueError:
+            raise TuneError(f"--space {item!r} is invalid: must be NAME=LO:HI, e.g. "
+                            f"sensitivity=1.5:3") from None
+        if not (sep and math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+            raise TuneError(f"--space {item!r} is invalid: must be NAME=LO:HI with LO <= HI")
+        if name == "components" and not (1 <= lo and hi <= profiles.MAX_COMPONENTS):
+            raise TuneError(f"--space {item!r} is invalid: components must be in "
+                            f"1..{profiles.MAX_COMPONENTS}")
+        out[name] = (lo, hi)
+    return out
+
+
+def sample_space(space: dict[str, tuple[float, float]], n: int, seed: int
+                 ) -> list[dict[str, float]]:
+    """`n` seeded random points of `space` (log-uniform for log parameters)."""
+    rng = np.random.default_rng(seed)
+    points = []
+    for _ in range(n):
+        pt: dict[str, float] = {}
+        for name, (lo, hi) in space.items():
+            par = PARAMETERS[name]
+            if par.integer:
+                pt[name] = int(rng.integers(int(lo), int(hi) + 1))
+            elif par.log and lo > 0:
+                pt[name] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+            else:
+                pt[name] = float(rng.uniform(lo, hi))
+        points.append(pt)
+    return points
+
+
+# ------------------------------------------------------------------------- data
+
+@dataclass(frozen=True, eq=False)
+class StillSet:
+    """One frame folder's labelled stills, split."""
+
+    source: str
+    train: tuple[LabelledFrame, ...]
+    held: tuple[LabelledFrame, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class VideoSet:
+    """One video and its ground truth (loaded in each trial)."""
+
+    source: str
+    truth: str
+
+
+@dataclass(frozen=True, eq=False)
+class Dataset:
+    """Everything a trial needs (picklable: sent once to each worker)."""
+
+    base: profiles.Profile
+    stills: tuple[StillSet, ...]
+    videos: tuple[VideoSet, ...]
+    positive: np.ndarray
+    background: np.ndarray
+    label: str
+    repeats: int
+    holdout_every: int
+    objective: str
+    seed: int
+
+
+def load_dataset(sources: Sequence[str | os.PathLike[str]],
+                 truths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
+                 label: str = DEFAULT_LABEL, repeats: int = DEFAULT_REPEATS,
+                 holdout_every: int = DEFAULT_HOLDOUT_EVERY,
+                 objective: str = "hits-2fl", seed: int = 0) -> Dataset:
+    """Pair sources with truth files (one each, or one truth for all) and load the stills.
+
+    Raises:
+        TuneError: a count mismatch or an unknown objective; TruthError, VideoError.
+    """
+    if objective not in OBJECTIVES:
+        raise TuneError(f"--objective = {objective!r} is invalid: must be one of "
+                        f"{', '.join(OBJECTIVES)}")
+    if not sources:
+        raise TuneError("no sources to tune on", hint="balloon tune FRAMES_DIR --truth "
+                                                      "boxes.csv --profile P")
+    if len(truths) not in (1, len(sources)):
+        raise TuneError(f"{len(sources)} sources but {len(truths)} --truth files: give one "
+                        f"per source, or one for all")
+    pairs = list(zip(sources, truths if len(truths) == len(sources) else
+                     list(truths) * len(sources)))
+    stills, videos = [], []
+    pos, bg = [], []
+    for src, truth in pairs:
+        if is_boxes_file(truth):
+            table = load_boxes(truth)
+            train_n, held_n = split_names(table.names(), holdout_every)
+            frames = load_frames(src, table)
+            train = tuple(f for f in frames if f.name in set(train_n))
+            held = tuple(f for f in frames if f.name in set(held_n))
+            stills.append(StillSet(os.fspath(src), train, held))
+            cells = cell_samples(train, base, label=label)
+            pos.append(cells.positive)
+            bg.append(cells.background)
+        else:
+            videos.append(VideoSet(os.fspath(src), os.fspath(truth)))
+    return Dataset(base, tuple(stills), tuple(videos),
+                   np.vstack(pos) if pos else np.empty((0, 2)),
+                   np.vstack(bg) if bg else np.empty((0, 2)), label, repeats, holdout_every,
+                   objective, seed)
+
+
+# ------------------------------------------------------------------------- one trial
+
+@dataclass(frozen=True)
+class Score:
+    """Hits, false locks and success AUC over some frames."""
+
+    frames: int = 0
+    hits: int = 0
+    false_locks: int = 0
+    auc: float = 0.0
+
+    def objective(self, name: str) -> float:
+        return self.auc if name == "auc" else float(self.hits - 2 * self.false_locks)
+
+    def __add__(self, other: Score) -> Score:
+        n = self.frames + other.frames
+        auc = (self.auc * self.frames + other.auc * other.frames) / n if n else 0.0
+        return Score(n, self.hits + other.hits, self.false_locks + other.false_locks, auc)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One evaluated point: its parameters, train and held-out scores (or the error)."""
+
+    index: int
+    params: dict[str, float]
+    train: Score
+    held: Score
+    objective: str
+    error: str | None = None
+
+    @property
+    def value(self) -> float:
+        """The tuning-frame objective (what the search maximises; -inf for failed trials)."""
+        return -math.inf if self.error else self.train.objective(self.objective)
+
+    @property
+    def held_value(self) -> float:
+        return -math.inf if self.error else self.held.objective(self.objective)
+
+
+_FIT_CACHE: dict[tuple, Any] = {}
+
+
+def _mixture(ab: np.ndarray, k: int, seed: int) -> Any:
+    from balloon_cli.colour.mixture import fit_mixture
+
+    key = ("fg", k, ab.shape[0], seed)
+    if key not in _FIT_CACHE:
+        _FIT_CACHE[key] = fit_mixture(ab, k, seed=seed)
+    return _FIT_CACHE[key]
+
+
+def _background(ab: np.ndarray, seed: int) -> Any:
+    from balloon_cli.colour.mixture import fit_background
+
+    key = ("bg", ab.shape[0], seed)
+    if key not in _FIT_CACHE:
+        _FIT_CACHE[key] = fit_background(ab, weight=1.0, k=1, seed=seed)
+    return _FIT_CACHE[key]
+
+
+def trial_profile(data: Dataset, point: dict[str, float]) -> profiles.Profile:
+    """The base profile with `point` applied; the colour model is refitted from the tuning
+    frames' cells when the point names ``components``, ``epsilon`` or ``bg_weight`` and the
+    dataset has still frames."""
+    from balloon_cli.colour.mixture import mixture_colour, with_background_weight
+
+    base = data.base
+    det_changes = {k: v for k, v in point.items() if PARAMETERS[k].section == "detector"}
+    if "aspect_min" in det_changes or "aspect_max" in det_changes:
+        lo = det_changes.get("aspect_min", base.detector.aspect_min)
+        hi = det_changes.get("aspect_max", base.detector.aspect_max)
+        det_changes["aspect_min"], det_changes["aspect_max"] = min(lo, hi), max(lo, hi)
+    colour = base.require_colour()
+    refit = {"components", "epsilon", "bg_weight"} & set(point)
+    if refit and data.positive.shape[0] >= 3:
+        k = int(point.get("components", max(1, len(colour.components))))
+        eps = float(point.get("epsilon", colour.epsilon))
+        weight = float(point.get("bg_weight", colour.background.weight
+                                 if colour.background else 0.0))
+        bg = None
+        if weight > 0 and data.background.shape[0] >= 3:
+            k = min(k, profiles.MAX_TOTAL_COMPONENTS - 1)
+            bg = dataclasses.replace(_background(data.background, data.seed), weight=weight)
+        colour = mixture_colour(data.positive, _mixture(data.positive, k, data.seed),
+                                epsilon=eps, background=bg)
+    elif refit:  # no frames to refit from: apply what applies to the existing model
+        if "epsilon" in point:
+            colour = dataclasses.replace(colour, epsilon=float(point["epsilon"]))
+        if "bg_weight" in point:
+            colour = with_background_weight(colour, float(point["bg_weight"]))
+    return dataclasses.replace(base.with_colour(colour),
+                               detector=dataclasses.replace(base.detector, **det_changes))
+
+
+def _still_score(frames: Sequence[LabelledFrame], prof: profiles.Profile,
+                 data: Dataset) -> Score:
+    if not frames:
+        return Score()
+    s = score_stills(frames, prof, label=data.label, repeats=data.repeats)
+    return Score(s.frames, s.hits, s.false_locks, s.auc)
+
+
+def _video_scores(video: VideoSet, prof: profiles.Profile, data: Dataset) -> tuple[Score, Score]:
+    from balloon_cli.scoring.eval import evaluate
+
+    report = evaluate(video.source, prof, truth=video.truth)
+    pf = report.scores.per_frame  # type: ignore[union-attr]
+    held = (pf.frame // VIDEO_BLOCK) % max(data.holdout_every, 1) == data.holdout_every - 1 \
+        if data.holdout_every > 0 else np.zeros(pf.frame.shape, dtype=bool)
+    out = []
+    for mask in (~held, held):
+        iou = np.nan_to_num(pf.iou[mask], nan=0.0)
+        out.append(Score(int(mask.sum()), int(pf.on_target[mask].sum()),
+                         int(pf.false_lock[mask].sum()), float(iou.mean()) if mask.any()
+                         else 0.0))
+    return out[0], out[1]
+
+
+def run_trial(index: int, point: dict[str, float], data: Dataset) -> Trial:
+    """Evaluate one point on the tuning and the held-out frames."""
+    try:
+        prof = trial_profile(data, point)
+        train, held = Score(), Score()
+        for st in data.stills:
+            train = train + _still_score(st.train, prof, data)
+            held = held + _still_score(st.held, prof, data)
+        for v in data.videos:
+            t, h = _video_scores(v, prof, data)
+            train, held = train + t, held + h
+        return Trial(index, dict(point), train, held, data.objective)
+    except (BalloonError, ValueError) as exc:
+        return Trial(index, dict(point), Score(), Score(), data.objective, error=str(exc))
+
+
+_WORKER_DATA: Dataset | None = None
+
+
+def _init_worker(data: Dataset) -> None:
+    global _WORKER_DATA
+    _WORKER_DATA = data
+
+
+def _pool_trial(args: tuple[int, dict[str, float]]) -> Trial:
+    assert _WORKER_DATA is not None
+    return run_trial(args[0], args[1], _WORKER_DATA)
+
+
+# ------------------------------------------------------------------------- the search
+
+@dataclass(frozen=True, eq=False)
+class TuneReport:
+    """What `balloon tune` did.
+
+    Attributes:
+        trials: every trial, in index order (trial 0: the base profile's own values).
+        best: the trial with the best tuning-frame objective (ties: fewer false locks, then
+            the higher tuning-frame success AUC, then the lower index); held-out frames
+            never take part in the choice.
+        profile: the best profile; profile_path where it was written (or None).
+    """
+
+    trials: tuple[Trial, ...]
+    best: Trial
+    base: Trial
+    profile: profiles.Profile
+    objective: str
+    space: dict[str, tuple[float, float]]
+    executor: str
+    profile_path: Path | None = None
+    table_path: Path | None = None
+    plot_path: Path | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        def t(x: Trial) -> dict[str, Any]:
+            return {"index": x.index, "params": x.params, "train": dataclasses.asdict(x.train),
+                    "held": dataclasses.asdict(x.held), "value": x.value,
+                    "held_value": x.held_value, "error": x.error}
+        return {"objective": self.objective, "executor": self.executor,
+                "space": {k: list(v) for k, v in self.space.items()},
+                "base": t(self.base), "best": t(self.best), "trials": len(self.trials),
+                "profile": str(self.profile_path) if self.profile_path else None,
+                "table": str(self.table_path) if self.table_path else None,
+                "plot": str(self.plot_path) if self.plot_path else None}
+
+
+def _rank_key(t: Trial) -> tuple:
+    return (t.value, -t.train.false_locks, t.train.auc, -t.index)
+
+
+def search(data: Dataset, space: dict[str, tuple[float, float]], *, trials: int = 64,
+           workers: int | None = None, dask_address: str | None = None,
+           progress: Callable[[int, int], None] | None = None) -> tuple[list[Trial], str]:
+    """Run trial 0 (the base profile unchanged) and `trials` random points.
+
+    Returns:
+        (trials in index order, a description of where they ran).
+    """
+    points = [{}] + sample_space(space, trials, data.seed)
+    jobs = list(enumerate(points))
+    done: list[Trial] = []
+    if dask_address is not None:
+        try:
+            from distributed import Client
+        except ImportError:  # pragma: no cover
+            raise TuneError("--dask needs dask.distributed",
+                            hint="pip install 'dask[distributed]'") from None
+        try:
+            client = Client(dask_address, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise TuneError(f"cannot reach the Dask scheduler at {dask_address}: {exc}") from None
+        with client:
+            shared = client.scatter(data, broadcast=True)
+            futures = client.map(run_trial, [i for i, _ in jobs], [p for _, p in jobs],
+                                 data=shared, pure=False)
+            from distributed import as_completed
+
+            for fut in as_completed(futures):
+                done.append(fut.result())
+                if progress:
+                    progress(len(done), len(jobs))
+        where = f"dask {dask_address}"
+    elif workers == 1:
+        for i, p in jobs:
+            done.append(run_trial(i, p, data))
+            if progress:
+                progress(len(done), len(jobs))
+        where = "in process"
+    else:
+        n = workers or max(1, os.cpu_count() or 1)
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(n, mp_context=ctx,
+                                                    initializer=_init_worker,
+                                                    initargs=(data,)) as pool:
+            for trial in pool.map(_pool_trial, jobs, chunksize=max(1, len(jobs) // (4 * n))):
+                done.append(trial)
+                if progress:
+                    progress(len(done), len(jobs))
+        where = f"process pool ({n} workers)"
+    done.sort(key=lambda t: t.index)
+    return done, where
+
+
+def table_csv(trials: Sequence[Trial], space: dict[str, tuple[float, float]]) -> str:
+    """One CSV row per trial: parameters, train and held-out hits/false locks/AUC."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    names = list(space)
+    w.writerow(["trial", *names, "train_frames", "train_hits", "train_false_locks", "train_auc",
+                "train_objective", "held_frames", "held_hits", "held_false_locks", "held_auc",
+                "held_objective", "error"])
+    for t in trials:
+        w.writerow([t.index, *[("" if n not in t.params else f"{t.params[n]:.6g}")
+                               for n in names],
+                    t.train.frames, t.train.hits, t.train.false_locks, f"{t.train.auc:.4f}",
+                    f"{t.value:g}", t.held.frames, t.held.hits, t.held.false_locks,
+                    f"{t.held.auc:.4f}", f"{t.held_value:g}", t.error or ""])
+    return buf.getvalue()
+
+
+def search_png(trials: Sequence[Trial], objective: str) -> bytes:
+    """Tuning vs held-out objective of every trial (the best one circled)."""
+    from balloon_cli.colour.plot import _figure
+
+    fig = _figure()
+    ax = fig.add_subplot()
+    ok = [t for t in trials if not t.error]
+    ax.scatter([t.value for t in ok], [t.held_value for t in ok], s=14, alpha=0.6,
+               label="trials")
+    if ok:
+        best = max(ok, key=_rank_key)
+        ax.scatter([best.value], [best.held_value], s=120, facecolors="none",
+                   edgecolors="red", label=f"best (trial {best.index})")
+        base = ok[0] if ok[0].index == 0 else None
+        if base is not None:
+            ax.scatter([base.value], [base.held_value], marker="x", s=80, color="black",
+                       label="base profile")
+    ax.set_xlabel(f"tuning frames: {objective}")
+    ax.set_ylabel(f"held-out frames: {objective}")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def tune(sources: Sequence[str | os.PathLike[str]], truths: Sequence[str | os.PathLike[str]],
+         base: profiles.Profile, *, space: Sequence[str] = (), objective: str = "hits-2fl",
+         trials: int = 64, seed: int = 0, holdout_every: int = DEFAULT_HOLDOUT_EVERY,
+         label: str = DEFAULT_LABEL, repeats: int = DEFAULT_REPEATS,
+         workers: int | None = None, dask_address: str | None = None,
+         output: str | os.PathLike[str] | None = None,
+         table: str | os.PathLike[str] | None = None, plot: str | os.PathLike[str] | None = None,
+         name: str | None = None,
+         progress: Callable[[int, int], None] | None = None) -> TuneReport:
+    """Search the parameters, write the best profile (atomically), the table and the plot.
+
+    Raises:
+        TuneError, TruthError, VideoError, ProfileError, OutputError.
+    """
+    box = parse_space(space)
+    if trials < 0:
+        raise TuneError(f"--trials = {trials} is invalid: must be >= 0")
+    data = load_dataset(sources, truths, base, label=label, repeats=repeats,
+                        holdout_every=holdout_every, objective=objective, seed=seed)
+    done, where = search(data, box, trials=trials, workers=workers,
+                         dask_address=dask_address, progress=progress)
+    ok = [t for t in done if not t.error]
+    if not ok:
+        raise TuneError(f"every trial failed; the first: {done[0].error}")
+    best = max(ok, key=_rank_key)
+    best_profile = trial_profile(data, best.params)
+    if name:
+        best_profile = best_profile.renamed(name)
+    profile_path = table_path = plot_path = None
+    if output is not None:
+        profile_path = profiles.resolve(output, for_writing=True)
+        profiles.dump(best_profile, profile_path)
+    if table is not None:
+        table_path = Path(table)
+        atomic_write_text(table_path, table_csv(done, box))
+    if plot is not None:
+        plot_path = Path(plot)
+        atomic_write_bytes(plot_path, search_png(done, objective))
+    return TuneReport(tuple(done), best, done[0], best_profile, objective, box, where,
+                      profile_path, table_path, plot_path)
+
+
+__all__ = ["OBJECTIVES", "PARAMETERS", "Score", "Trial", "TuneError", "TuneReport",
+           "load_dataset", "parse_space", "run_trial", "search", "trial_profile", "tune"]

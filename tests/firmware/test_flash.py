@@ -1,0 +1,237 @@
+"""`balloon flash` against the emulated camera: upload, skip, backup, swap, reset, proof that the
+detector runs; faults on the link; --restore; the USB-drive path; the CLI's lines."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import pytest
+
+from balloon_cli.device import DeviceError, open_transport
+from balloon_cli.device.emulator import registry
+from balloon_cli.device.emulator.fs import DEFAULT_MAIN_PY
+from balloon_cli.firmware.flash import BACKUP, MAIN, NEW, FlashError, deploy_repl, flash, restore
+from balloon_cli.firmware.mainpy import render_main
+
+from .clips import green
+
+_uids = itertools.count(0x100)
+
+
+def new_board(video=None, **options) -> tuple[str, str]:
+    """A URL that powers on a fresh board (kept on after close) and its serial number."""
+    uid = f"3E00310019513330323{next(_uids):05X}"
+    query = "&".join([f"uid={uid}", "keep=1", "fps=10"] + [f"video={video}"] * bool(video) +
+                     [f"{k}={v}" for k, v in options.items()])
+    return f"emu://nicla?{query}", uid
+
+
+def fs_of(uid: str):
+    board = registry.find(uid)
+    assert board is not None, "the emulated board is gone"
+    return board.fs
+
+
+@pytest.fixture(autouse=True)
+def _no_port_from_env(monkeypatch):
+    monkeypatch.delenv("BALLOON_PORT", raising=False)
+
+
+def test_dry_run_and_output_file(tmp_path: Path):
+    result = flash(green(), dry_run=True)
+    assert result.method == "file" and result.target is None and not result.reset
+    out = tmp_path / "sub" / "main.py"
+    result = flash(green(), output=out)
+    assert out.read_text(encoding="utf-8") == render_main(green())
+    assert result.target == str(out) and result.size == out.stat().st_size
+    assert not list(out.parent.glob(".*tmp"))  # written atomically, nothing left over
+
+
+def test_flash_uploads_keeps_a_backup_and_proves_the_detector_runs(disc_mp4):
+    url, uid = new_board(disc_mp4)
+    steps, progress = [], []
+    result = flash(green(), port=url, on_step=steps.append,
+                   progress=lambda done, total: progress.append((done, total)))
+    assert steps == ["render", "compare", "upload", "swap", "reset", "wait"]
+    assert progress[0] == (0, result.size) and progress[-1] == (result.size, result.size)
+    assert result.uploaded and result.reset and result.backup == BACKUP
+    assert [f.n for f in result.frames] == [0, 1, 2] and all(f.tracking for f in result.frames)
+    fs = fs_of(uid)
+    assert fs.read_bytes(MAIN) == render_main(green()).encode()
+    assert fs.read_bytes(BACKUP) == DEFAULT_MAIN_PY.encode()
+    assert not fs.exists(NEW) and not fs.exists(NEW + ".part")
+    assert registry.find(uid).boots == 2  # power-on + the hard reset
+
+
+def test_same_main_py_is_not_uploaded_again_but_restarted(disc_mp4):
+    url, uid = new_board(disc_mp4)
+    flash(green(), port=url)
+    steps = []
+    again = flash(green(), port=f"emu://nicla?serial={uid}", on_step=steps.append)
+    assert not again.uploaded and again.backup is None and again.reset
+    assert steps == ["render", "compare", "reset", "wait"] and len(again.frames) == 3
+    assert fs_of(uid).read_bytes(BACKUP) == DEFAULT_MAIN_PY.encode()  # backup kept as it was
+
+
+def test_a_second_profile_replaces_main_py_and_backs_up_the_first(disc_mp4):
+    url, uid = new_board(disc_mp4)
+    flash(green(), port=url)
+    flash(green(legacy=True), port=f"emu://nicla?serial={uid}")
+    fs = fs_of(uid)
+    assert fs.read_bytes(MAIN) == render_main(green(legacy=True)).encode()
+    assert fs.read_bytes(BACKUP) == render_main(green()).encode()
+
+
+def test_no_reset_leaves_the_camera_alone(disc_mp4):
+    url, uid = new_board(disc_mp4)
+    result = flash(green(), port=url, reset=False)
+    assert result.uploaded and not result.reset and "next reset" in result.note
+    assert registry.find(uid).boots == 1
+
+
+def test_link_cut_during_the_upload_leaves_main_py_untouched():
+    url, uid = new_board(disconnect_after=600)
+    progress = []
+    with pytest.raises(FlashError) as info:
+        flash(green(), port=url, progress=lambda done, total: progress.append(done))
+    assert 0 < progress[-1] < len(render_main(green()))  # it failed in the middle
+    assert str(info.value).startswith("uploading main.py failed: lost the connection")
+    assert "the camera's main.py was not changed" in str(info.value)
+    assert fs_of(uid).read_bytes(MAIN) == DEFAULT_MAIN_PY.encode()
+    assert not fs_of(uid).exists(BACKUP)
+
+
+@pytest.mark.parametrize("rate, seed", [(0.002, 0), (0.002, 1), (0.0003, 0), (0.0003, 1)])
+def test_noisy_link_never_leaves_a_broken_main_py(rate, seed, disc_mp4):
+    """Bit flips on the way back: whatever step fails, main.py is the old or the new file
+    (never a mix), and an error before the swap says that nothing changed."""
+    url, uid = new_board(disc_mp4, corrupt=rate, seed=seed)
+    new = render_main(green()).encode()
+    try:
+        with open_transport(url, timeout=1.0) as transport:
+            deploy_repl(transport, new, wait_timeout=3.0)
+    except FlashError as exc:
+        held = fs_of(uid).read_bytes(MAIN)
+        assert held in (DEFAULT_MAIN_PY.encode(), new)
+        if str(exc).startswith(("uploading", "could not read")):
+            assert held == DEFAULT_MAIN_PY.encode() and "not changed" in str(exc)
+        elif str(exc).startswith("main.py is in place"):
+            assert held == new
+    except DeviceError:  # the raw REPL could not even be entered: nothing was sent
+        assert fs_of(uid).read_bytes(MAIN) == DEFAULT_MAIN_PY.encode()
+    else:
+        assert fs_of(uid).read_bytes(MAIN) == new
+
+
+def test_a_main_py_that_crashes_later_is_reported_with_the_restore_step():
+    url, uid = new_board(realtime=1)  # time.sleep_ms also sleeps on the host's clock
+    script = (b"import time\nfor i in range(3):\n    time.sleep_ms(200)\n    print('F', i)\n"
+              b"x = 1 / 0\n")
+    with open_transport(url) as transport:
+        with pytest.raises(FlashError) as info:
+            deploy_repl(transport, script, wait_timeout=5.0)
+    assert str(info.value) == (
+        "main.py is in place, but it stopped on the camera: ZeroDivisionError: divide by zero "
+        "(the previous main.py is kept as /flash/main.py.bak: restore it with "
+        "`balloon flash --restore`)")
+
+
+def test_a_main_py_that_crashes_at_once_is_found_at_the_repl_prompt():
+    url, uid = new_board()
+    with open_transport(url) as transport:
+        with pytest.raises(FlashError, match="main.py is in place, but it is not running: the "
+                                             "camera is at its REPL prompt"):
+            deploy_repl(transport, b"x = 1 / 0\n", wait_timeout=0.5)
+
+
+def test_a_main_py_that_prints_no_frames_times_out():
+    url, uid = new_board()
+    with open_transport(url) as transport:
+        with pytest.raises(FlashError, match=r"no per-frame line arrived within 0.5 s after "
+                                             r"the reset \(0 of 3\)"):
+            deploy_repl(transport, b"import time\nwhile True:\n    time.sleep_ms(50)\n",
+                        wait_timeout=0.5)
+
+
+def test_restore_swaps_the_backup_back_and_forth(disc_mp4):
+    url, uid = new_board(disc_mp4)
+    flash(green(), port=url)
+    port = f"emu://nicla?serial={uid}"
+    result = restore(port)
+    fs = fs_of(uid)
+    assert fs.read_bytes(MAIN) == DEFAULT_MAIN_PY.encode() and result.reset
+    assert fs.read_bytes(BACKUP) == render_main(green()).encode()
+    restore(port, reset=False)
+    assert fs.read_bytes(MAIN) == render_main(green()).encode()
+
+
+def test_restore_without_a_backup_changes_nothing():
+    url, uid = new_board()
+    with pytest.raises(FlashError, match="there is no /flash/main.py.bak on the camera"):
+        restore(url)
+    assert fs_of(uid).read_bytes(MAIN) == DEFAULT_MAIN_PY.encode()
+
+
+def test_drive_needs_the_openmv_marker(tmp_path: Path):
+    with pytest.raises(FlashError, match=f"{tmp_path} is not an OpenMV camera's drive: it has "
+                                         f"no .openmv_disk in its root"):
+        flash(green(), drive=tmp_path)
+    assert not (tmp_path / "main.py").exists()
+
+
+def test_drive_copy_then_reset_over_serial_runs_the_new_main_py(tmp_path: Path, disc_mp4):
+    drive = tmp_path / "NICLA"
+    url, uid = new_board(disc_mp4, flash=drive)  # the camera's /flash is this directory
+    open_transport(url, enter_raw=False).close()  # power on: the camera fills its new drive
+    assert (drive / ".openmv_disk").exists()
+    result = flash(green(), drive=drive, port=f"emu://nicla?serial={uid}")
+    assert result.method == "drive" and result.uploaded and result.reset
+    assert (drive / "main.py").read_bytes() == render_main(green()).encode()
+    assert (drive / "main.py.bak").read_bytes() == DEFAULT_MAIN_PY.encode()
+    assert len(result.frames) == 3  # the camera booted the file written to its drive
+
+
+def test_drive_without_a_camera_port_asks_for_a_manual_reset(tmp_path: Path, monkeypatch):
+    from balloon_cli.device import ports
+
+    monkeypatch.setattr(ports, "_default_list_ports", lambda: [])
+    (tmp_path / ".openmv_disk").write_bytes(b"")
+    result = flash(green(), drive=tmp_path)
+    assert not result.reset and "press the camera's reset button" in result.note
+    assert (tmp_path / "main.py").exists() and not (tmp_path / "main.py.bak").exists()
+
+
+# -- the CLI -------------------------------------------------------------------------------
+def test_cli_flash_over_the_emulator(cli, disc_mp4):
+    url, uid = new_board(disc_mp4)
+    r = cli("flash", "--profile", "green", "--port", url)
+    assert r.exit_code == 0, r.stderr
+    lines = r.stdout.splitlines()
+    size = len(render_main(green()).encode())
+    assert lines[0].startswith(f"main.py → /flash/main.py ({size} bytes, sha256 ")
+    assert lines[0].endswith("; previous kept as /flash/main.py.bak)")
+    assert lines[1].startswith("detector running: 3 frames received, tracking at (")
+    r = cli("flash", "--profile", "green", "--port", f"emu://nicla?serial={uid}", "--json")
+    data = json.loads(r.stdout)
+    assert data["uploaded"] is False and data["reset"] is True and len(data["frames"]) == 3
+
+
+def test_cli_flash_dry_run_and_usage_errors(cli, tmp_path: Path):
+    out = tmp_path / "main.py"
+    r = cli("flash", "--profile", "green", "-o", str(out))
+    assert r.exit_code == 0 and out.exists() and r.stdout.startswith(f"main.py: written to {out}")
+    r = cli("flash")
+    assert (r.exit_code, r.stderr.strip()) == (2, "balloon: error: --profile is required (or "
+                                                   "pass --restore)")
+    r = cli("flash", "--restore", "--profile", "green")
+    assert (r.exit_code, r.stderr.strip()) == (2, "balloon: error: --restore takes only --port, "
+                                                   "--no-reset and --json")
+    r = cli("flash", "--profile", "green", "--drive", str(tmp_path))
+    assert r.exit_code == 1
+    assert r.stderr.strip() == (
+        f"balloon: error: {tmp_path} is not an OpenMV camera's drive: it has no .openmv_disk in "
+        f"its root (pass the mount point of the camera's USB drive (the one holding "
+        f".openmv_disk; on Linux often /media/$USER/<UUID>))")
+
