@@ -380,6 +380,11 @@ class Detector:
     near_radius: float = 20.0
     near_boost: float = 1.8
     lock_boost: bool = True
+    #: The second stage (0 = off, the seed's behaviour): the chosen blob's bounding box must
+    #: hold a pixel of L >= highlight_min (``get_statistics(roi=box).l_max()``), the specular
+    #: highlight every foil balloon shows and a wall, floor or curtain patch of the same
+    #: colour lacks. Ignored under legacy = true.
+    highlight_min: int = 0
 
     def __post_init__(self) -> None:
         n = _check_number
@@ -408,6 +413,7 @@ class Detector:
         n("detector.near_radius", self.near_radius, lo=0)
         n("detector.near_boost", self.near_boost, lo=0)
         _check_bool("detector.lock_boost", self.lock_boost)
+        n("detector.highlight_min", self.highlight_min, lo=0, hi=100, integer=True)
 
     @property
     def threshold(self) -> float:

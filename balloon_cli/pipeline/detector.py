@@ -7,7 +7,7 @@ from typing import Any, NamedTuple
 
 from numpy.typing import NDArray
 
-from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, sensor_frame
+from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, box_l_max, sensor_frame
 from balloon_cli.pipeline.decisions import portable_modules
 from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.kalman import KalmanState
@@ -24,6 +24,9 @@ class Measured(NamedTuple):
     means: Sequence[Sequence[Sequence[int]]]
     #: the input's (width, height) when it was resized, else None.
     resized_from: tuple[int, int] | None
+    #: the frame at the profile's resolution (BGR or RGB565), kept only when the profile's
+    #: second stage reads pixels of the chosen blob's box (``highlight_min`` > 0), else None.
+    sensor: NDArray[Any] | None = None
 
 
 class Detector:
@@ -52,6 +55,7 @@ class Detector:
         self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
         self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board)
         self._blobs = MaskBlobs(self.params)
+        self._board = board
         self.reset()
 
     @property
@@ -89,7 +93,8 @@ class Detector:
         """
         p = self.params
         sensor, resized = sensor_frame(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]))
-        return Measured(self._means(sensor), resized)
+        return Measured(self._means(sensor), resized,
+                        sensor if p["highlight_min"] > 0 else None)
 
     def step(self, frame: NDArray[Any] | None, index: int | None = None, *,
              measured: Measured | None = None) -> FrameResult:
@@ -116,11 +121,17 @@ class Detector:
             if frame is None:
                 raise ValueError("step() needs a frame or its measure()")
             measured = self.measure(frame)
-        means, resized = measured
+        means, resized, sensor = measured
         filled = self._mods.confidence.update_confidence(self.confidence, means, p)
         blobs, tuples = self._blobs.blobs_and_tuples(filled)
+        highlight = None
+        if sensor is not None:
+            board = self._board
+
+            def highlight(blob: Sequence[int]) -> int:
+                return box_l_max(sensor, blob, board)
         self.state, (i, score, tx, ty, radius) = self._mods.frame.decide_frame(
-            self.confidence, self.state, tuples, p)
+            self.confidence, self.state, tuples, p, highlight)
         chosen = None
         if i >= 0:
             b = blobs[i]

@@ -20,6 +20,7 @@ from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, _at_least, _plain_blob, find_blobs
 from balloon_cli.imlib.morph import fill_rect
+from balloon_cli.imlib.lab import rgb565_to_lab
 from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
 
 #: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
@@ -92,6 +93,24 @@ def bgr_to_rgb565(frame_bgr: NDArray[np.uint8]) -> NDArray[np.uint16]:
     """
     x = cv2.LUT(np.ascontiguousarray(frame_bgr), _RGB565_LUT)
     return x[..., 0] | x[..., 1] | x[..., 2]
+
+
+def box_l_max(frame: NDArray[Any], box: Sequence[int], board: str = "nicla") -> int:
+    """The camera's ``get_statistics(roi=box).l_max()`` of a frame at the profile's size.
+
+    Args:
+        frame: (H, W, 3) uint8 BGR or (H, W) uint16 RGB565, as :func:`sensor_frame` returns.
+        box: (x, y, w, h) inside the frame (a blob's bounding box).
+        board: LAB variant.
+
+    Returns:
+        The largest L (0..100) of the box's pixels: the firmware's L histogram maximum,
+        which is the largest L of any pixel.
+    """
+    x, y, w, h = (int(v) for v in box[:4])
+    crop = frame[y:y + h, x:x + w]
+    rgb565 = crop if crop.ndim == 2 else bgr_to_rgb565(crop)
+    return int(rgb565_to_lab(rgb565, board)[..., 0].max())
 
 
 class CellMeans:

@@ -17,7 +17,7 @@ PARAM_KEYS = (
     "mean", "precision", "threshold", "decay",
     "close", "open", "pixels_threshold", "area_threshold", "merge", "margin",
     "aspect_min", "aspect_max", "solidity_min", "elongation_max",
-    "near_radius", "near_boost", "lock_boost",
+    "near_radius", "near_boost", "lock_boost", "highlight_min",
     "dt", "q", "r", "vel_alpha", "vel_decay", "pos_smooth_alpha", "max_cov_trace",
 )
 #: Keys appended after :data:`PARAM_KEYS` when the colour model is not the plain gaussian
@@ -82,6 +82,8 @@ def params_from_profile(profile: Profile) -> dict[str, Any]:
         "near_radius": float(det.near_radius),
         "near_boost": float(det.near_boost),
         "lock_boost": bool(det.lock_boost),
+        # The seed has no second stage: legacy = true never checks highlights.
+        "highlight_min": 0 if legacy else int(det.highlight_min),
         "dt": float(trk.dt),
         "q": float(trk.q),
         "r": float(trk.r),

@@ -6,9 +6,19 @@ with no object has one row with label ``none``. ``frame`` (0-based index) may st
 ``file`` (videos).
 
 :func:`load_frames` decodes the labelled frames of an image folder, pattern or video.
-Frames are split into fitting/tuning frames and held-out frames by :func:`split_names`:
-in natural order of the labelled frames, every ``holdout_every``-th one (the 3rd, 6th, ...)
-is held out, so each scene contributes to both sides.
+
+**Scenes** (:func:`scenes`). Frames seconds apart at one spot of one venue look alike, so a
+split that holds out every n-th frame (:func:`split_names`, ``--split interleaved``) tests
+how well a profile interpolates between its own tuning frames, not how it does on a scene it
+has not seen. Held-out scoring by scene (``--split scene``, leave one scene out) needs to
+know which frames belong together. The rule, in this order:
+
+1. an optional ``scene`` column names each frame's scene (every row of a frame must agree);
+2. otherwise frames are taken in natural order and a new scene starts where the frame
+   number (the last run of digits in the key) jumps by more than ``gap``
+   (:data:`DEFAULT_SCENE_GAP`); a scene is named after its first and last frame numbers,
+   e.g. ``0001-0035``. For ``../shared/data/nicla_frames`` this gives the three recorded
+   scenes 0001-0035, 0071-0088 and 0121-0165 (the 0150 -> 0157 jump stays inside one).
 
 What uses the labelled frames lives with its workflow and builds on this module: cell
 samples for the colour fit in :mod:`balloon_cli.colour.frames`, still-frame scoring in
@@ -38,6 +48,8 @@ from balloon_cli.errors import TruthError
 #: The target label: what cell samples take as positives and still scoring as targets.
 DEFAULT_LABEL = "green"
 DEFAULT_HOLDOUT_EVERY = 3
+#: A jump in the frame number larger than this starts a new scene (see :func:`scenes`).
+DEFAULT_SCENE_GAP = 10
 
 
 @dataclass(frozen=True)
@@ -67,6 +79,8 @@ class BoxTable:
     path: str
     sha256: str
     frames: dict[str, tuple[Box, ...]]
+    #: frame key -> the ``scene`` column's value, when the file has that column.
+    scene_column: dict[str, str] | None = None
 
     def names(self) -> list[str]:
         """The labelled frames' keys in natural order."""
@@ -108,10 +122,19 @@ def load_boxes(path: str | os.PathLike[str]) -> BoxTable:
         raise TruthError(f"{name}: a boxes file needs the columns file (or frame), label, x, y, "
                          f"w, h; missing {', '.join(missing or ['file'])}")
     frames: dict[str, list[Box]] = {}
+    scene_col = cols.get("scene")
+    scene_of: dict[str, str] = {}
     for line, row in enumerate(reader, start=2):
         key = (row.get(key_col) or "").strip()
         if not key:
             raise TruthError(f"{name}: line {line}: empty {key_col}")
+        if scene_col is not None:
+            scene = (row.get(scene_col) or "").strip()
+            if not scene:
+                raise TruthError(f"{name}: line {line}: empty scene")
+            if scene_of.setdefault(key, scene) != scene:
+                raise TruthError(f"{name}: line {line}: frame {key} is in scene "
+                                 f"{scene_of[key]!r} on an earlier line, here {scene!r}")
         vals = []
         for c in ("x", "y", "w", "h"):
             try:
@@ -130,7 +153,47 @@ def load_boxes(path: str | os.PathLike[str]) -> BoxTable:
     if not frames:
         raise TruthError(f"{name}: no boxes")
     return BoxTable(name, hashlib.sha256(raw).hexdigest(),
-                    {k: tuple(v) for k, v in frames.items()})
+                    {k: tuple(v) for k, v in frames.items()},
+                    scene_of if scene_col is not None else None)
+
+
+def _frame_number(key: str) -> int | None:
+    digits = re.findall(r"\d+", key)
+    return int(digits[-1]) if digits else None
+
+
+def scenes(table: BoxTable, gap: int = DEFAULT_SCENE_GAP) -> dict[str, list[str]]:
+    """The labelled frames grouped by scene (see the module docstring for the rule).
+
+    Returns:
+        scene name -> its frame keys in natural order; scenes in the order of their first
+        frame.
+
+    Raises:
+        TruthError: without a ``scene`` column, for a frame key with no number in it.
+    """
+    out: dict[str, list[str]] = {}
+    if table.scene_column is not None:
+        for key in table.names():
+            out.setdefault(table.scene_column[key], []).append(key)
+        return out
+    if gap < 1:
+        raise TruthError(f"--scene-gap = {gap} is invalid: must be >= 1")
+    runs: list[list[tuple[str, int]]] = []
+    for key in table.names():
+        number = _frame_number(key)
+        if number is None:
+            raise TruthError(f"{table.path}: frame {key!r} has no number to group scenes by",
+                             hint="add a scene column to the boxes file")
+        if not runs or number - runs[-1][-1][1] > gap:
+            runs.append([])
+        runs[-1].append((key, number))
+    for run in runs:
+        first, last = run[0][0], run[-1][0]
+        width = max(len(re.findall(r"\d+", first)[-1]), len(re.findall(r"\d+", last)[-1]))
+        label = f"{run[0][1]:0{width}d}-{run[-1][1]:0{width}d}"
+        out[label] = [k for k, _ in run]
+    return out
 
 
 def split_names(names: Sequence[str], holdout_every: int = DEFAULT_HOLDOUT_EVERY

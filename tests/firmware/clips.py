@@ -31,21 +31,29 @@ def green(*, legacy: bool = False, gains: profiles.Gains | None = None,
     return p.with_gains(gains) if gains is not None else p
 
 
-def disc_frame(i: int, size_wh: tuple[int, int], distractors: bool = False) -> np.ndarray:
+def disc_frame(i: int, size_wh: tuple[int, int], distractors: bool = False,
+               glint: bool = False) -> np.ndarray:
     """Frame i: a green disc sweeping over grey; with distractors also a second, smaller
     green disc, a red disc, a white bar, and an occluder that hides the target in frames
-    30-49 (the small disc is gone in 38-49 too, so nothing green is left)."""
+    30-49 (the small disc is gone in 38-49 too, so nothing green is left). With glint, a
+    white highlight dot on the big disc in two frames of three and on the small disc in
+    every frame (what the highlight stage looks for)."""
     w, h = size_wh
     s = w / 320
     f = np.full((h, w, 3), GREY_BGR, np.uint8)
     cx = int(s * (50 + 3.2 * i))
     cy = int(h / 2 + s * 40 * math.sin(i / 7))
     cv2.circle(f, (cx, cy), int(30 * s), GREEN_BGR, -1)
+    if glint and i % 3:
+        cv2.circle(f, (cx - int(8 * s), cy - int(8 * s)), max(2, int(4 * s)), (250, 250, 250), -1)
     if distractors:
         cv2.rectangle(f, (int(s * 250), int(s * 10)), (int(s * 300), int(s * 40)),
                       (245, 245, 245), -1)
         if not 38 <= i < 50:
-            cv2.circle(f, (int(s * (260 - 2 * i)), int(s * 190)), int(14 * s), GREEN_BGR, -1)
+            small = (int(s * (260 - 2 * i)), int(s * 190))
+            cv2.circle(f, small, int(14 * s), GREEN_BGR, -1)
+            if glint:
+                cv2.circle(f, small, max(2, int(3 * s)), (250, 250, 250), -1)
         cv2.circle(f, (int(s * 150), int(s * (40 + i))), int(20 * s), (40, 40, 200), -1)
         if 30 <= i < 50:
             top_left, bottom_right = (cx - int(40 * s), 0), (cx + int(40 * s), int(h * 0.7))

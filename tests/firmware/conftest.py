@@ -35,3 +35,11 @@ def disc_mp4(tmp_path_factory) -> Path:
 def busy_pngs(tmp_path_factory) -> Path:
     """A directory of 60 PNG frames at 240x160: the disc plus distractors and an occluder."""
     return write_pngs(tmp_path_factory.mktemp("clips") / "busy", 60, distractors=True)
+
+
+@pytest.fixture(scope="session")
+def glint_pngs(tmp_path_factory) -> Path:
+    """The busy clip with highlight dots: on the big disc in two frames of three, on the
+    small disc always (see clips.disc_frame)."""
+    return write_pngs(tmp_path_factory.mktemp("clips") / "glint", 60, distractors=True,
+                      glint=True)

@@ -88,6 +88,24 @@ def test_sim_matches_eval_with_distractors_and_occlusion(busy_pngs, legacy):
     assert any(f.box is None for f in frames) and any(f.box is not None for f in frames)
 
 
+def with_highlight(profile, highlight_min):
+    return dataclasses.replace(profile, detector=dataclasses.replace(
+        profile.detector, highlight_min=highlight_min))
+
+
+def test_sim_matches_eval_with_the_highlight_stage(glint_pngs):
+    """The camera's get_statistics(roi=box).l_max() and the host's box_l_max choose alike:
+    the big disc only in the frames where it has a glint, else the small one behind it."""
+    profile = with_highlight(green(), 85)
+    lines, loop = sim_lines(profile, glint_pngs, SETUP + 60)
+    frames = assert_parity(profile, glint_pngs, lines, loop)
+    plain = [parse_frame_line(x) for x in sim_lines(green(), glint_pngs, SETUP + 60)[0]]
+    assert len(frames) == len(plain) == 60
+    # the stage changed the choice in some frames, and kept it in others
+    changed = [a.box != b.box for a, b in zip(frames, plain)]
+    assert 5 < sum(changed) < 55
+
+
 def test_sim_matches_eval_at_qvga(busy_pngs):
     """240x160 frames enlarged to 320x240 (cv2.INTER_AREA on both sides)."""
     p = green()
@@ -109,6 +127,15 @@ def test_sim_matches_eval_on_real_nicla_frames(shared_data, legacy):
     profile = green(legacy=legacy)
     lines, loop = sim_lines(profile, video, SETUP + 92)
     assert sorted({k % 92 for k in loop}) == list(range(92))  # every real frame, once or twice
+    frames = assert_parity(profile, video, lines, loop)
+    assert len(frames) == 92 and sum(f.box is not None for f in frames) > 20
+
+
+@pytest.mark.shared_data
+def test_sim_matches_eval_on_real_nicla_frames_with_the_highlight_stage(shared_data):
+    video = shared_data / "nicla_frames"
+    profile = with_highlight(green(), 90)
+    lines, loop = sim_lines(profile, video, SETUP + 92)
     frames = assert_parity(profile, video, lines, loop)
     assert len(frames) == 92 and sum(f.box is not None for f in frames) > 20
 

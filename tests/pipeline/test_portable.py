@@ -24,7 +24,7 @@ def unit_params(**extra):
          "cell_w": 13, "cell_h": 13, "mean": [0.0, 0.0], "precision": [[1.0, 0.0], [0.0, 1.0]],
          "threshold": 0.35 / 2.7, "decay": 0.7, "aspect_min": 0.5, "aspect_max": 2.0,
          "solidity_min": 0.4, "elongation_max": 0.8, "near_radius": 20.0, "near_boost": 1.8,
-         "lock_boost": True, "dt": 0.025, "q": 3.0, "r": 10.0, "vel_alpha": 0.6,
+         "lock_boost": True, "highlight_min": 0, "dt": 0.025, "q": 3.0, "r": 10.0, "vel_alpha": 0.6,
          "vel_decay": 0.98, "pos_smooth_alpha": 0.8, "max_cov_trace": 400.0}
     p.update(extra)
     return p
@@ -159,6 +159,48 @@ def test_choose_highest_positive_score_first_on_ties():
     zero = [[0.0] * 18 for _ in range(12)]
     assert choose_blob([small, big], zero, None, p) == (-1, 0.0)
     assert choose_blob([], conf, None, p) == (-1, 0.0)
+
+
+def test_highlight_stage_tries_candidates_from_the_best_score_down():
+    p = unit_params(highlight_min=90)
+    conf = [[0.5] * 18 for _ in range(12)]
+    small, mid, big = (blob(x=0, y=0, w=13, h=13), blob(x=50, y=50, w=26, h=26),
+                       blob(x=100, y=100, w=39, h=39))
+    bad = blob(x=0, y=100, w=80, h=20)            # aspect 4: filtered, never asked
+    asked = []
+
+    def lit(boxes):
+        def highlight(b):
+            asked.append(b[0])
+            return 98 if b[0] in boxes else 60
+        return highlight
+
+    # the biggest has no highlight: the next best wins, and nothing after it is asked
+    got = choose_blob([small, bad, big, mid], conf, None, p, lit({0, 50}))
+    assert got == (3, 26 * 26 * 0.5) and asked == [100, 50]
+    # the best passes: one look only
+    asked.clear()
+    assert choose_blob([small, bad, big, mid], conf, None, p, lit({100}))[0] == 2
+    assert asked == [100]
+    # none passes: no target, every candidate asked once
+    asked.clear()
+    assert choose_blob([small, big], conf, None, p, lit(set())) == (-1, 0.0)
+    assert sorted(asked) == [0, 100]
+    # ties keep the first index, as without the stage
+    assert choose_blob([small, small], conf, None, p, lit({0}))[0] == 0
+    # the threshold is inclusive
+    assert choose_blob([small], conf, None, unit_params(highlight_min=60), lit(set()))[0] == 0
+
+
+def test_highlight_stage_is_off_at_zero_or_without_a_function():
+    conf = [[0.5] * 18 for _ in range(12)]
+    blobs = [blob(x=0, y=0, w=13, h=13), blob(x=100, y=100, w=39, h=39)]
+
+    def never(b):
+        raise AssertionError("asked although the stage is off")
+
+    assert choose_blob(blobs, conf, None, unit_params(highlight_min=0), never)[0] == 1
+    assert choose_blob(blobs, conf, None, unit_params(highlight_min=90), None)[0] == 1
 
 
 # ----------------------------------------------------------------------------- Kalman

@@ -33,20 +33,46 @@ def blob_score(blob, conf, point, params):
     return score
 
 
-def choose_blob(blobs, conf, point, params):
+def choose_blob(blobs, conf, point, params, highlight=None):
     """The target: the shape-filtered blob with the highest score > 0 (first on ties).
+
+    With ``params["highlight_min"] > 0`` and a ``highlight`` function (blob -> the
+    largest L of the frame inside the blob's bounding box, ``get_statistics(roi=box)
+    .l_max()`` on the camera), the candidates are tried from the highest score down and
+    the first whose box holds an L of at least ``highlight_min`` wins. A foil balloon
+    always shows a specular highlight; a wall, floor or curtain patch whose colour
+    passes the model does not. Usually the best candidate passes, so this costs one
+    ``get_statistics`` of one blob's box per frame.
 
     Returns:
         (index into ``blobs``, score), or (-1, 0.0) when none qualifies.
     """
-    best = -1
-    best_score = 0.0
+    need = params["highlight_min"]
+    if highlight is None or need <= 0:
+        best = -1
+        best_score = 0.0
+        for i in range(len(blobs)):
+            blob = blobs[i]
+            if not blob_shape_ok(blob, params):
+                continue
+            score = blob_score(blob, conf, point, params)
+            if score > best_score:
+                best = i
+                best_score = score
+        return (best, best_score)
+    scored = []
     for i in range(len(blobs)):
         blob = blobs[i]
-        if not blob_shape_ok(blob, params):
-            continue
-        score = blob_score(blob, conf, point, params)
-        if score > best_score:
-            best = i
-            best_score = score
-    return (best, best_score)
+        if blob_shape_ok(blob, params):
+            score = blob_score(blob, conf, point, params)
+            if score > 0.0:
+                scored.append((score, i))
+    while len(scored) > 0:
+        k = 0
+        for j in range(1, len(scored)):
+            if scored[j][0] > scored[k][0]:
+                k = j
+        top = scored.pop(k)
+        if highlight(blobs[top[1]]) >= need:
+            return (top[1], top[0])
+    return (-1, 0.0)

@@ -4,7 +4,7 @@ The camera's main loop and the host :class:`~balloon_cli.pipeline.Detector` both
 
     filled = update_confidence(conf, means, params)   # then fill, binary, close, open
     blobs = ...find_blobs..., as (x, y, w, h, cx, cy, solidity, elongation) tuples
-    state, out = decide_frame(conf, state, blobs, params)
+    state, out = decide_frame(conf, state, blobs, params, highlight)
 """
 
 from .blobs import choose_blob
@@ -12,7 +12,7 @@ from .confidence import lock_boost
 from .kalman import correct, kf_gate_point, kf_position, kf_radius, predict, smooth
 
 
-def decide_frame(conf, state, blobs, params):
+def decide_frame(conf, state, blobs, params, highlight=None):
     """Predict, choose the target among ``blobs``, correct, report and boost.
 
     Args:
@@ -21,6 +21,8 @@ def decide_frame(conf, state, blobs, params):
         state: the :class:`KalmanState` from the previous frame.
         blobs: this frame's blob tuples, in ``find_blobs`` order.
         params: the parameter dict.
+        highlight: blob -> the largest L inside its box (see ``choose_blob``), or None
+            to choose without the highlight check.
 
     Returns:
         (state, (index, score, x, y, radius)): index of the chosen blob or -1, its
@@ -32,7 +34,7 @@ def decide_frame(conf, state, blobs, params):
     """
     state = predict(state, params)
     point = kf_gate_point(state, params)
-    chosen = choose_blob(blobs, conf, point, params)
+    chosen = choose_blob(blobs, conf, point, params, highlight)
     index = chosen[0]
     if index >= 0:
         blob = blobs[index]

@@ -121,7 +121,7 @@ import image
 
 PROFILE = 'green'
 GAINS = None
-PARAMS = {'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-23.083288983501863, 15.278960439950328], 'precision': [[0.06648995130456438, 0.03894668705062418], [0.03894668705062418, 0.04080686043173657]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0}
+PARAMS = {'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-23.083288983501863, 15.278960439950328], 'precision': [[0.06648995130456438, 0.03894668705062418], [0.03894668705062418, 0.04080686043173657]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'highlight_min': 0, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0}
 
 # The seed's white-balance gains written to 0xAD/0xAE/0xAF (page 0; unverified registers).
 R_GAIN = 84
@@ -400,23 +400,49 @@ def blob_score(blob, conf, point, params):
     return score
 
 
-def choose_blob(blobs, conf, point, params):
+def choose_blob(blobs, conf, point, params, highlight=None):
     """The target: the shape-filtered blob with the highest score > 0 (first on ties).
+
+    With ``params["highlight_min"] > 0`` and a ``highlight`` function (blob -> the
+    largest L of the frame inside the blob's bounding box, ``get_statistics(roi=box)
+    .l_max()`` on the camera), the candidates are tried from the highest score down and
+    the first whose box holds an L of at least ``highlight_min`` wins. A foil balloon
+    always shows a specular highlight; a wall, floor or curtain patch whose colour
+    passes the model does not. Usually the best candidate passes, so this costs one
+    ``get_statistics`` of one blob's box per frame.
 
     Returns:
         (index into ``blobs``, score), or (-1, 0.0) when none qualifies.
     """
-    best = -1
-    best_score = 0.0
+    need = params["highlight_min"]
+    if highlight is None or need <= 0:
+        best = -1
+        best_score = 0.0
+        for i in range(len(blobs)):
+            blob = blobs[i]
+            if not blob_shape_ok(blob, params):
+                continue
+            score = blob_score(blob, conf, point, params)
+            if score > best_score:
+                best = i
+                best_score = score
+        return (best, best_score)
+    scored = []
     for i in range(len(blobs)):
         blob = blobs[i]
-        if not blob_shape_ok(blob, params):
-            continue
-        score = blob_score(blob, conf, point, params)
-        if score > best_score:
-            best = i
-            best_score = score
-    return (best, best_score)
+        if blob_shape_ok(blob, params):
+            score = blob_score(blob, conf, point, params)
+            if score > 0.0:
+                scored.append((score, i))
+    while len(scored) > 0:
+        k = 0
+        for j in range(1, len(scored)):
+            if scored[j][0] > scored[k][0]:
+                k = j
+        top = scored.pop(k)
+        if highlight(blobs[top[1]]) >= need:
+            return (top[1], top[0])
+    return (-1, 0.0)
 
 # --- kalman.py
 """Constant-velocity Kalman tracker, state [x, y, vx, vy], written state-in/state-out.
@@ -686,12 +712,12 @@ The camera's main loop and the host :class:`~balloon_cli.pipeline.Detector` both
 
     filled = update_confidence(conf, means, params)   # then fill, binary, close, open
     blobs = ...find_blobs..., as (x, y, w, h, cx, cy, solidity, elongation) tuples
-    state, out = decide_frame(conf, state, blobs, params)
+    state, out = decide_frame(conf, state, blobs, params, highlight)
 """
 
 
 
-def decide_frame(conf, state, blobs, params):
+def decide_frame(conf, state, blobs, params, highlight=None):
     """Predict, choose the target among ``blobs``, correct, report and boost.
 
     Args:
@@ -700,6 +726,8 @@ def decide_frame(conf, state, blobs, params):
         state: the :class:`KalmanState` from the previous frame.
         blobs: this frame's blob tuples, in ``find_blobs`` order.
         params: the parameter dict.
+        highlight: blob -> the largest L inside its box (see ``choose_blob``), or None
+            to choose without the highlight check.
 
     Returns:
         (state, (index, score, x, y, radius)): index of the chosen blob or -1, its
@@ -711,7 +739,7 @@ def decide_frame(conf, state, blobs, params):
     """
     state = predict(state, params)
     point = kf_gate_point(state, params)
-    chosen = choose_blob(blobs, conf, point, params)
+    chosen = choose_blob(blobs, conf, point, params, highlight)
     index = chosen[0]
     if index >= 0:
         blob = blobs[index]
@@ -739,6 +767,7 @@ def run():
     area_min = p["area_threshold"]
     merge = p["merge"]
     margin = p["margin"]
+    check_highlight = p["highlight_min"] > 0
     rois = [[(c * cw, r * ch, cw, ch) for c in range(cols)] for r in range(rows)]
     on = [(127, 255)]
     mask = image.Image(p["width"], p["height"], image.GRAYSCALE)
@@ -777,8 +806,13 @@ def run():
                                  merge=merge, margin=margin):
             blobs.append((b.x(), b.y(), b.w(), b.h(), b.cx(), b.cy(), b.solidity(),
                           b.elongation()))
-        # decide: the same code as balloon eval
-        state, out = decide_frame(conf, state, blobs, p)
+        # decide: the same code as balloon eval; the second stage reads the L maximum of a
+        # candidate's box from this frame (before the overlays are drawn on it)
+        highlight = None
+        if check_highlight:
+            def highlight(box):
+                return img.get_statistics(roi=(box[0], box[1], box[2], box[3])).l_max()
+        state, out = decide_frame(conf, state, blobs, p, highlight)
         index = out[0]
         line = "F," + str(n) + "," + dt + ","
         if state.tracking:
