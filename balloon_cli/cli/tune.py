@@ -13,7 +13,8 @@ from rich.table import Table
 from balloon_cli import profile as profiles
 from balloon_cli.cli import _console
 from balloon_cli.cli.app import app
-from balloon_cli.scoring.tune import OBJECTIVES, PARAMETERS, tune as run_tune
+from balloon_cli.scoring.tune import (OBJECTIVES, PARAMETERS, SPLITS, Score, TuneError,
+                                      tune as run_tune)
 
 
 @app.command()
@@ -31,8 +32,17 @@ def tune(
                                        "AUC)."),
     trials: int = typer.Option(64, "--trials", min=0, help="Random trials besides the base."),
     seed: int = typer.Option(0, "--seed", help="Search and EM seed."),
+    split: str = typer.Option("scene", "--split",
+                              help="scene: leave one scene out (tune on the others, score "
+                                   "it; the honest test) | interleaved: hold out every n-th "
+                                   "frame (seconds from tuning frames: not a test of "
+                                   "generalisation)."),
+    scene_gap: int = typer.Option(10, "--scene-gap", min=1,
+                                  help="Without a scene column, a frame-number jump larger "
+                                       "than this starts a new scene."),
     holdout_every: int = typer.Option(3, "--holdout-every", min=0,
-                                      help="Hold out every n-th labelled frame (0: none)."),
+                                      help="--split interleaved: hold out every n-th labelled "
+                                           "frame (0: none)."),
     label: str = typer.Option("green", "--label", help="Target label in boxes files."),
     repeats: int = typer.Option(3, "--repeats", min=1,
                                 help="Still frames: steps per frame before scoring."),
@@ -46,6 +56,9 @@ def tune(
     table_path: Path = typer.Option(None, "--table", help="Write every trial as CSV."),
     plot: Path = typer.Option(None, "--plot", help="Write a PNG: tuning vs held-out score."),
     top: int = typer.Option(10, "--top", min=1, help="Trials shown in the table."),
+    force: bool = typer.Option(False, "--force", help="Write the tuned profile even when it "
+                                                       "scores below the base profile on "
+                                                       "held-out frames."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
     """Search sensitivity, decay, epsilon, mixture K, background weight, near boost and shape
@@ -53,9 +66,12 @@ def tune(
     if objective not in OBJECTIVES:
         raise typer.BadParameter(f"must be one of {', '.join(OBJECTIVES)}",
                                  param_hint="--objective")
+    if split not in SPLITS:
+        raise typer.BadParameter(f"must be one of {', '.join(SPLITS)}", param_hint="--split")
     base = profiles.load_named(profile)
     out = output or f"{base.name}-tuned"
     kwargs = dict(space=space or [], objective=objective, trials=trials, seed=seed,
+                  split=split, scene_gap=scene_gap, force=force,
                   holdout_every=holdout_every, label=label, repeats=repeats, workers=workers,
                   dask_address=dask, output=out, table=table_path, plot=plot,
                   name=f"{base.name}-tuned" if output is None else None)
@@ -72,20 +88,50 @@ def tune(
         report = run_tune(sources, truth, base, **kwargs)
     if as_json:
         _console.out.print_json(json.dumps(report.to_dict()))
-        return
+    else:
+        _render(report, objective, top)
+    if report.refused:
+        raise TuneError(report.refused, hint="the base profile generalises better: keep it, or "
+                                             "label more scenes")
+
+
+def _hfm(s: Score) -> str:
+    return f"{s.hits} / {s.false_locks} / {s.misses}"
+
+
+def _render(report, objective: str, top: int) -> None:
+    if report.folds:
+        t = Table(title="leave one scene out: tuned on the other scenes, scored on this one "
+                        "(hits / false locks / misses)", title_justify="left")
+        for col in ("held-out scene", "frames", "base profile", "tuned", "tuned on the others"):
+            t.add_column(col, justify="left" if col == "held-out scene" else "right")
+        for f in report.folds:
+            t.add_row(escape(f.scene), str(f.best.held.frames), _hfm(f.base.held),
+                      _hfm(f.best.held), f"{_hfm(f.best.train)} of {f.best.train.frames}")
+        t.add_row("all scenes", str(report.held_best.frames), _hfm(report.held_base),
+                  _hfm(report.held_best), "", style="bold")
+        _console.out.print(t)
+    else:
+        _console.out.print("held-out frames are interleaved with the tuning frames (seconds "
+                           "apart): this is not a test of generalisation; use --split scene")
     t = Table(title=escape(f"balloon tune: {len(report.trials)} trials ({report.executor}), "
-                           f"objective {objective}"), title_justify="left")
+                           f"objective {objective}"
+                           + (", on every scene" if report.folds else "")),
+              title_justify="left")
     t.add_column("trial", justify="right")
-    for col in ("tune hits", "tune FL", "tune obj", "held hits", "held FL", "held obj"):
+    cols = ("tune hits", "tune FL", "tune obj") if report.folds else \
+        ("tune hits", "tune FL", "tune obj", "held hits", "held FL", "held obj")
+    for col in cols:
         t.add_column(col, justify="right")
     ranked = sorted((x for x in report.trials if not x.error), key=lambda x: -x.value)[:top]
     rows = [report.base] + [x for x in ranked if x.index != 0]
     for x in rows:
         style = "bold green" if x.index == report.best.index else None
-        t.add_row(str(x.index) + (" (base)" if x.index == 0 else ""),
-                  f"{x.train.hits}/{x.train.frames}", str(x.train.false_locks), f"{x.value:g}",
-                  f"{x.held.hits}/{x.held.frames}", str(x.held.false_locks),
-                  f"{x.held_value:g}", style=style)
+        cells = [f"{x.train.hits}/{x.train.frames}", str(x.train.false_locks), f"{x.value:g}"]
+        if not report.folds:
+            cells += [f"{x.held.hits}/{x.held.frames}", str(x.held.false_locks),
+                      f"{x.held_value:g}"]
+        t.add_row(str(x.index) + (" (base)" if x.index == 0 else ""), *cells, style=style)
     _console.out.print(t)
     # The winning parameters in a table of their own: one per row, never squeezed.
     best = Table(title=f"trial {report.best.index}: parameters", show_header=False,
@@ -96,6 +142,10 @@ def tune(
         best.add_row(key, f"{value:.4g}")
     if report.best.params:
         _console.out.print(best)
-    _console.out.print(f"best: trial {report.best.index} → {escape(str(report.profile_path))}"
-                       + (f"; table {report.table_path}" if report.table_path else "")
-                       + (f"; plot {report.plot_path}" if report.plot_path else ""))
+    held = "scenes left out" if report.folds else "held-out frames"
+    _console.out.print(f"{held}: base {_hfm(report.held_base)}, tuned {_hfm(report.held_best)} "
+                       f"(hits / false locks / misses)")
+    if report.profile_path is not None:
+        _console.out.print(f"best: trial {report.best.index} → {escape(str(report.profile_path))}"
+                           + (f"; table {report.table_path}" if report.table_path else "")
+                           + (f"; plot {report.plot_path}" if report.plot_path else ""))

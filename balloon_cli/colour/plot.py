@@ -14,7 +14,8 @@ from balloon_cli.colour.gaussian import GaussianFit, ellipse_axes, threshold_m2
 MAX_DOTS = 20_000
 
 
-def _figure():
+def new_figure():
+    """A headless (Agg) matplotlib Figure, 6.4 x 5.6 in at 100 dpi, constrained layout."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -43,7 +44,7 @@ def fit_png(ab: NDArray[np.floating], fit: GaussianFit, threshold: float, title:
     Returns:
         PNG bytes.
     """
-    fig = _figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     ab = np.asarray(ab, dtype=np.float64)
     cov = fit.model_covariance

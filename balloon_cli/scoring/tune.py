@@ -1,17 +1,31 @@
 """`balloon tune`: search detector and colour-model parameters on labelled frames.
 
-Sources are still-frame folders with a boxes file (:mod:`balloon_cli.truth.boxes`, scored
-with the still rule of :mod:`balloon_cli.scoring.stills`) or videos with a ground-truth file
+Sources are still-frame folders with a boxes file (:mod:`balloon_cli.truth.boxes`, scored with
+the still rule of :mod:`balloon_cli.scoring.stills`) or videos with a ground-truth file
 (:mod:`balloon_cli.truth.formats`, scored by :func:`balloon_cli.scoring.eval.evaluate`'s
-per-frame on-target / false-lock flags). Each source's labelled frames are split into tuning
-and held-out frames (still frames: every ``holdout_every``-th labelled frame; videos: every
-``holdout_every``-th block of ``VIDEO_BLOCK`` frames). The colour model is refitted, per
-trial, only from the tuning frames' cells; trials are ranked by the objective on the tuning
-frames alone, and the held-out score is reported beside it, never used to choose.
+per-frame on-target / false-lock flags). Search: seeded random search over a box of
+parameters (:data:`PARAMETERS`); trial 0 is the base profile itself. The colour model is
+refitted, per trial, only from the tuning frames' cells; trials are ranked by the objective
+on the tuning frames alone, and held-out frames never take part in the choice.
 
-Search: seeded random search over a box of parameters (:data:`PARAMETERS`); trial 0 is the
-base profile itself. Trials run on a local process pool, or on a Dask cluster
-(``dask.distributed``) given its address. Core code: no printing; progress via a callback.
+Two ways to hold frames out (``split``):
+
+- ``scene`` (the default): leave one scene out. Scenes come from the boxes file
+  (:func:`balloon_cli.truth.boxes.scenes`: a ``scene`` column, or runs of frame numbers split
+  at gaps); each video is a scene of its own. For every scene the whole search runs on the
+  other scenes and its best profile is scored on the scene left out: the held-out score is
+  what tuning at one venue gives at another. The profile written is then the best of one
+  more search on every scene.
+- ``interleaved``: every ``holdout_every``-th labelled frame (videos: every
+  ``holdout_every``-th block of :data:`VIDEO_BLOCK` frames) is held out. Those frames are
+  seconds from tuning frames of the same scene, so this measures interpolation, **not** how
+  the profile does on a scene it has not seen.
+
+The guard: a tuned profile whose held-out objective is below the base profile's on the same
+frames is not written unless ``force`` (the report says why).
+
+Trials run on a local process pool, or on a Dask cluster (``dask.distributed``) given its
+address. Core code: no printing; progress via a callback.
 """
 
 from __future__ import annotations
@@ -34,10 +48,12 @@ from balloon_cli.colour.frames import cell_samples
 from balloon_cli.errors import BalloonError
 from balloon_cli.fsio import atomic_write_bytes, atomic_write_text
 from balloon_cli.scoring.stills import DEFAULT_REPEATS, score_stills
-from balloon_cli.truth.boxes import (DEFAULT_HOLDOUT_EVERY, DEFAULT_LABEL, LabelledFrame,
+from balloon_cli.truth.boxes import (DEFAULT_HOLDOUT_EVERY, DEFAULT_LABEL, DEFAULT_SCENE_GAP,
+                                     LabelledFrame, scenes,
                                      is_boxes_file, load_boxes, load_frames, split_names)
 
 OBJECTIVES = ("hits-2fl", "auc")
+SPLITS = ("scene", "interleaved")
 VIDEO_BLOCK = 10
 
 
@@ -73,6 +89,8 @@ PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
               help="mixture K (1 = the gaussian); refitted from the tuning frames"),
     Parameter("bg_weight", 0.0, 3.0, section="colour",
               help="colour.background.weight (0 = no background model)"),
+    Parameter("highlight_min", 0, 100, integer=True,
+              help="detector.highlight_min (0 = off): L the chosen blob's box must reach"),
 )}
 #: Searched when no --space is given.
 DEFAULT_SPACE = ("sensitivity", "decay", "near_boost", "solidity_min", "aspect_min",
@@ -132,19 +150,30 @@ def sample_space(space: dict[str, tuple[float, float]], n: int, seed: int
 
 @dataclass(frozen=True, eq=False)
 class StillSet:
-    """One frame folder's labelled stills, split."""
+    """One frame folder's labelled stills, split, and each frame's scene."""
 
     source: str
     train: tuple[LabelledFrame, ...]
     held: tuple[LabelledFrame, ...]
+    #: frame key -> its scene name.
+    scene_of: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
 class VideoSet:
-    """One video and its ground truth (loaded in each trial)."""
+    """One video and its ground truth (loaded in each trial).
+
+    ``part``: ``blocks`` (interleaved: every holdout_every-th block of frames is held out),
+    ``train`` (every frame tunes) or ``held`` (every frame is held out).
+    """
 
     source: str
     truth: str
+    part: str = "blocks"
+
+    @property
+    def scene(self) -> str:
+        return f"video {Path(self.source).name}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,21 +190,47 @@ class Dataset:
     holdout_every: int
     objective: str
     seed: int
+    split: str = "interleaved"
+
+    def scene_names(self) -> list[str]:
+        """Every scene, in the order first seen (stills, then videos)."""
+        names: dict[str, None] = {}
+        for st in self.stills:
+            for fr in st.train + st.held:
+                names.setdefault(st.scene_of.get(fr.name, st.source), None)
+        for v in self.videos:
+            names.setdefault(v.scene, None)
+        return list(names)
+
+
+def _cells(frames: Sequence[LabelledFrame], base: profiles.Profile, label: str
+           ) -> tuple[np.ndarray, np.ndarray]:
+    if not frames:
+        return np.empty((0, 2)), np.empty((0, 2))
+    cells = cell_samples(frames, base, label=label)
+    return cells.positive, cells.background
 
 
 def load_dataset(sources: Sequence[str | os.PathLike[str]],
                  truths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
                  label: str = DEFAULT_LABEL, repeats: int = DEFAULT_REPEATS,
                  holdout_every: int = DEFAULT_HOLDOUT_EVERY,
-                 objective: str = "hits-2fl", seed: int = 0) -> Dataset:
+                 objective: str = "hits-2fl", seed: int = 0, split: str = "interleaved",
+                 scene_gap: int = DEFAULT_SCENE_GAP) -> Dataset:
     """Pair sources with truth files (one each, or one truth for all) and load the stills.
 
+    With ``split="interleaved"`` the frames are split into tuning and held-out frames here;
+    with ``split="scene"`` every frame is a tuning frame and :func:`fold` makes the
+    leave-one-scene-out datasets.
+
     Raises:
-        TuneError: a count mismatch or an unknown objective; TruthError, VideoError.
+        TuneError: a count mismatch, an unknown objective or split; TruthError, VideoError.
     """
     if objective not in OBJECTIVES:
         raise TuneError(f"--objective = {objective!r} is invalid: must be one of "
                         f"{', '.join(OBJECTIVES)}")
+    if split not in SPLITS:
+        raise TuneError(f"--split = {split!r} is invalid: must be one of {', '.join(SPLITS)}")
     if not sources:
         raise TuneError("no sources to tune on", hint="balloon tune FRAMES_DIR --truth "
                                                       "boxes.csv --profile P")
@@ -184,25 +239,44 @@ def load_dataset(sources: Sequence[str | os.PathLike[str]],
                         f"per source, or one for all")
     pairs = list(zip(sources, truths if len(truths) == len(sources) else
                      list(truths) * len(sources)))
+    still_pairs = [(s_, t_) for s_, t_ in pairs if is_boxes_file(t_)]
     stills, videos = [], []
-    pos, bg = [], []
     for src, truth in pairs:
         if is_boxes_file(truth):
             table = load_boxes(truth)
-            train_n, held_n = split_names(table.names(), holdout_every)
             frames = load_frames(src, table)
-            train = tuple(f for f in frames if f.name in set(train_n))
-            held = tuple(f for f in frames if f.name in set(held_n))
-            stills.append(StillSet(os.fspath(src), train, held))
-            cells = cell_samples(train, base, label=label)
-            pos.append(cells.positive)
-            bg.append(cells.background)
+            groups = scenes(table, scene_gap)
+            prefix = f"{Path(os.fspath(src)).name}:" if len(still_pairs) > 1 else ""
+            scene_of = {k: prefix + name for name, keys in groups.items() for k in keys}
+            if split == "scene":
+                train, held = tuple(frames), ()
+            else:
+                train_n, held_n = split_names(table.names(), holdout_every)
+                train = tuple(f for f in frames if f.name in set(train_n))
+                held = tuple(f for f in frames if f.name in set(held_n))
+            stills.append(StillSet(os.fspath(src), train, held, scene_of))
         else:
-            videos.append(VideoSet(os.fspath(src), os.fspath(truth)))
-    return Dataset(base, tuple(stills), tuple(videos),
-                   np.vstack(pos) if pos else np.empty((0, 2)),
-                   np.vstack(bg) if bg else np.empty((0, 2)), label, repeats, holdout_every,
-                   objective, seed)
+            videos.append(VideoSet(os.fspath(src), os.fspath(truth),
+                                   "train" if split == "scene" else "blocks"))
+    pos, bg = _cells([f for st in stills for f in st.train], base, label)
+    return Dataset(base, tuple(stills), tuple(videos), pos, bg, label, repeats, holdout_every,
+                   objective, seed, split)
+
+
+def fold(data: Dataset, scene: str) -> Dataset:
+    """The leave-one-scene-out dataset that holds out `scene` and tunes on every other one
+    (the colour model's cells come from the other scenes only)."""
+    stills = []
+    for st in data.stills:
+        every = st.train + st.held
+        stills.append(StillSet(
+            st.source, tuple(f for f in every if st.scene_of.get(f.name) != scene),
+            tuple(f for f in every if st.scene_of.get(f.name) == scene), st.scene_of))
+    videos = tuple(dataclasses.replace(v, part="held" if v.scene == scene else "train")
+                   for v in data.videos)
+    pos, bg = _cells([f for st in stills for f in st.train], data.base, data.label)
+    return dataclasses.replace(data, stills=tuple(stills), videos=videos, positive=pos,
+                               background=bg)
 
 
 # ------------------------------------------------------------------------- one trial
@@ -215,6 +289,8 @@ class Score:
     hits: int = 0
     false_locks: int = 0
     auc: float = 0.0
+    #: frames with a target where nothing was chosen.
+    misses: int = 0
 
     def objective(self, name: str) -> float:
         return self.auc if name == "auc" else float(self.hits - 2 * self.false_locks)
@@ -222,7 +298,8 @@ class Score:
     def __add__(self, other: Score) -> Score:
         n = self.frames + other.frames
         auc = (self.auc * self.frames + other.auc * other.frames) / n if n else 0.0
-        return Score(n, self.hits + other.hits, self.false_locks + other.false_locks, auc)
+        return Score(n, self.hits + other.hits, self.false_locks + other.false_locks, auc,
+                     self.misses + other.misses)
 
 
 @dataclass(frozen=True)
@@ -252,7 +329,7 @@ _FIT_CACHE: dict[tuple, Any] = {}
 def _mixture(ab: np.ndarray, k: int, seed: int) -> Any:
     from balloon_cli.colour.mixture import fit_mixture
 
-    key = ("fg", k, ab.shape[0], seed)
+    key = ("fg", k, ab.shape, hash(ab.tobytes()), seed)
     if key not in _FIT_CACHE:
         _FIT_CACHE[key] = fit_mixture(ab, k, seed=seed)
     return _FIT_CACHE[key]
@@ -261,7 +338,7 @@ def _mixture(ab: np.ndarray, k: int, seed: int) -> Any:
 def _background(ab: np.ndarray, seed: int) -> Any:
     from balloon_cli.colour.mixture import fit_background
 
-    key = ("bg", ab.shape[0], seed)
+    key = ("bg", ab.shape, hash(ab.tobytes()), seed)
     if key not in _FIT_CACHE:
         _FIT_CACHE[key] = fit_background(ab, weight=1.0, k=1, seed=seed)
     return _FIT_CACHE[key]
@@ -306,7 +383,7 @@ def _still_score(frames: Sequence[LabelledFrame], prof: profiles.Profile,
     if not frames:
         return Score()
     s = score_stills(frames, prof, label=data.label, repeats=data.repeats)
-    return Score(s.frames, s.hits, s.false_locks, s.auc)
+    return Score(s.frames, s.hits, s.false_locks, s.auc, s.misses)
 
 
 def _video_scores(video: VideoSet, prof: profiles.Profile, data: Dataset) -> tuple[Score, Score]:
@@ -314,14 +391,17 @@ def _video_scores(video: VideoSet, prof: profiles.Profile, data: Dataset) -> tup
 
     report = evaluate(video.source, prof, truth=video.truth)
     pf = report.scores.per_frame  # type: ignore[union-attr]
-    held = (pf.frame // VIDEO_BLOCK) % max(data.holdout_every, 1) == data.holdout_every - 1 \
-        if data.holdout_every > 0 else np.zeros(pf.frame.shape, dtype=bool)
+    if video.part == "blocks" and data.holdout_every > 0:
+        held = (pf.frame // VIDEO_BLOCK) % data.holdout_every == data.holdout_every - 1
+    else:
+        held = np.full(pf.frame.shape, video.part == "held", dtype=bool)
+    missed = pf.visible & ~pf.on_target & ~pf.false_lock
     out = []
     for mask in (~held, held):
         iou = np.nan_to_num(pf.iou[mask], nan=0.0)
         out.append(Score(int(mask.sum()), int(pf.on_target[mask].sum()),
                          int(pf.false_lock[mask].sum()), float(iou.mean()) if mask.any()
-                         else 0.0))
+                         else 0.0, int(missed[mask].sum())))
     return out[0], out[1]
 
 
@@ -356,15 +436,37 @@ def _pool_trial(args: tuple[int, dict[str, float]]) -> Trial:
 
 # ------------------------------------------------------------------------- the search
 
+@dataclass(frozen=True)
+class Fold:
+    """One scene left out: the base profile and the best of the search on the other scenes,
+    both scored on that scene (``held``) and on the scenes searched (``train``)."""
+
+    scene: str
+    base: Trial
+    best: Trial
+
+
+def _trial_dict(x: Trial) -> dict[str, Any]:
+    return {"index": x.index, "params": x.params, "train": dataclasses.asdict(x.train),
+            "held": dataclasses.asdict(x.held), "value": x.value,
+            "held_value": x.held_value, "error": x.error}
+
+
 @dataclass(frozen=True, eq=False)
 class TuneReport:
     """What `balloon tune` did.
 
     Attributes:
-        trials: every trial, in index order (trial 0: the base profile's own values).
+        trials: every trial of the search whose best is written, in index order (trial 0:
+            the base profile's own values). With ``split="scene"`` that search runs on every
+            scene, so its trials have no held-out frames; the held-out scores are the folds'.
         best: the trial with the best tuning-frame objective (ties: fewer false locks, then
             the higher tuning-frame success AUC, then the lower index); held-out frames
             never take part in the choice.
+        folds: leave-one-scene-out results, one per scene (``split="scene"``), else ().
+        held_base, held_best: the base profile's and the tuned profiles' held-out scores
+            (pooled over the folds with ``split="scene"``).
+        refused: why the profile was not written (held-out score below the base's), or None.
         profile: the best profile; profile_path where it was written (or None).
     """
 
@@ -375,18 +477,26 @@ class TuneReport:
     objective: str
     space: dict[str, tuple[float, float]]
     executor: str
+    split: str = "interleaved"
+    folds: tuple[Fold, ...] = ()
+    held_base: Score = Score()
+    held_best: Score = Score()
+    refused: str | None = None
     profile_path: Path | None = None
     table_path: Path | None = None
     plot_path: Path | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        def t(x: Trial) -> dict[str, Any]:
-            return {"index": x.index, "params": x.params, "train": dataclasses.asdict(x.train),
-                    "held": dataclasses.asdict(x.held), "value": x.value,
-                    "held_value": x.held_value, "error": x.error}
-        return {"objective": self.objective, "executor": self.executor,
+        return {"objective": self.objective, "executor": self.executor, "split": self.split,
+                "generalisation_test": self.split == "scene",
                 "space": {k: list(v) for k, v in self.space.items()},
-                "base": t(self.base), "best": t(self.best), "trials": len(self.trials),
+                "base": _trial_dict(self.base), "best": _trial_dict(self.best),
+                "trials": len(self.trials),
+                "folds": [{"scene": f.scene, "base": _trial_dict(f.base),
+                           "best": _trial_dict(f.best)} for f in self.folds],
+                "held_out": {"base": dataclasses.asdict(self.held_base),
+                             "tuned": dataclasses.asdict(self.held_best)},
+                "refused": self.refused,
                 "profile": str(self.profile_path) if self.profile_path else None,
                 "table": str(self.table_path) if self.table_path else None,
                 "plot": str(self.plot_path) if self.plot_path else None}
@@ -451,59 +561,86 @@ def search(data: Dataset, space: dict[str, tuple[float, float]], *, trials: int 
     return done, where
 
 
-def table_csv(trials: Sequence[Trial], space: dict[str, tuple[float, float]]) -> str:
-    """One CSV row per trial: parameters, train and held-out hits/false locks/AUC."""
+def table_csv(trials: Sequence[Trial], space: dict[str, tuple[float, float]],
+              scene: str = "") -> str:
+    """One CSV row per trial: parameters, train and held-out hits/false locks/AUC (the
+    ``scene`` column names the scene held out, for leave-one-scene-out trials)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     names = list(space)
-    w.writerow(["trial", *names, "train_frames", "train_hits", "train_false_locks", "train_auc",
-                "train_objective", "held_frames", "held_hits", "held_false_locks", "held_auc",
-                "held_objective", "error"])
+    w.writerow(["held_scene", "trial", *names, "train_frames", "train_hits",
+                "train_false_locks", "train_auc", "train_objective", "held_frames", "held_hits",
+                "held_false_locks", "held_auc", "held_objective", "error"])
     for t in trials:
-        w.writerow([t.index, *[("" if n not in t.params else f"{t.params[n]:.6g}")
-                               for n in names],
+        w.writerow([scene, t.index, *[("" if n not in t.params else f"{t.params[n]:.6g}")
+                                      for n in names],
                     t.train.frames, t.train.hits, t.train.false_locks, f"{t.train.auc:.4f}",
                     f"{t.value:g}", t.held.frames, t.held.hits, t.held.false_locks,
                     f"{t.held.auc:.4f}", f"{t.held_value:g}", t.error or ""])
     return buf.getvalue()
 
 
-def search_png(trials: Sequence[Trial], objective: str) -> bytes:
-    """Tuning vs held-out objective of every trial (the best one circled)."""
-    from balloon_cli.colour.plot import _figure
+def search_png(series: Sequence[tuple[str, Sequence[Trial]]], objective: str,
+               title: str) -> bytes:
+    """Tuning vs held-out objective of every trial, one colour per series (a scene left
+    out, or the interleaved split); each series' best circled, its base crossed."""
+    from balloon_cli.colour.plot import new_figure
 
-    fig = _figure()
+    fig = new_figure()
     ax = fig.add_subplot()
-    ok = [t for t in trials if not t.error]
-    ax.scatter([t.value for t in ok], [t.held_value for t in ok], s=14, alpha=0.6,
-               label="trials")
-    if ok:
+    for name, trials in series:
+        ok = [t for t in trials if not t.error]
+        if not ok:
+            continue
+        dots = ax.scatter([t.value for t in ok], [t.held_value for t in ok], s=14, alpha=0.6,
+                          label=name)
+        colour = dots.get_facecolor()[0]
         best = max(ok, key=_rank_key)
         ax.scatter([best.value], [best.held_value], s=120, facecolors="none",
-                   edgecolors="red", label=f"best (trial {best.index})")
-        base = ok[0] if ok[0].index == 0 else None
-        if base is not None:
-            ax.scatter([base.value], [base.held_value], marker="x", s=80, color="black",
-                       label="base profile")
-    ax.set_xlabel(f"tuning frames: {objective}")
+                   edgecolors=[colour], linewidths=2)
+        if ok[0].index == 0:
+            ax.scatter([ok[0].value], [ok[0].held_value], marker="x", s=80, color=[colour])
+    ax.set_title(title)
+    ax.set_xlabel(f"tuning frames: {objective} (what the search maximises)")
     ax.set_ylabel(f"held-out frames: {objective}")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best")
+    ax.legend(loc="best", title="o best, x base profile")
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return buf.getvalue()
 
 
+def _best(done: Sequence[Trial]) -> Trial:
+    ok = [t for t in done if not t.error]
+    if not ok:
+        raise TuneError(f"every trial failed; the first: {done[0].error}")
+    return max(ok, key=_rank_key)
+
+
+def _offset(total: Callable[[int, int], None] | None, offset: int, grand: int
+            ) -> Callable[[int, int], None] | None:
+    """Progress of one search as a part of several: (done + offset, grand total)."""
+    if total is None:
+        return None
+    return lambda done, _n: total(offset + done, grand)
+
+
 def tune(sources: Sequence[str | os.PathLike[str]], truths: Sequence[str | os.PathLike[str]],
          base: profiles.Profile, *, space: Sequence[str] = (), objective: str = "hits-2fl",
-         trials: int = 64, seed: int = 0, holdout_every: int = DEFAULT_HOLDOUT_EVERY,
+         trials: int = 64, seed: int = 0, split: str = "scene",
+         holdout_every: int = DEFAULT_HOLDOUT_EVERY, scene_gap: int = DEFAULT_SCENE_GAP,
          label: str = DEFAULT_LABEL, repeats: int = DEFAULT_REPEATS,
          workers: int | None = None, dask_address: str | None = None,
          output: str | os.PathLike[str] | None = None,
          table: str | os.PathLike[str] | None = None, plot: str | os.PathLike[str] | None = None,
-         name: str | None = None,
+         name: str | None = None, force: bool = False,
          progress: Callable[[int, int], None] | None = None) -> TuneReport:
     """Search the parameters, write the best profile (atomically), the table and the plot.
+
+    With ``split="scene"``, one search per scene left out, then one on every scene (the
+    profile written); with ``"interleaved"``, one search. The profile is not written when
+    its held-out objective is below the base profile's on the same frames, unless `force`
+    (``refused`` in the report says so).
 
     Raises:
         TuneError, TruthError, VideoError, ProfileError, OutputError.
@@ -512,29 +649,64 @@ def tune(sources: Sequence[str | os.PathLike[str]], truths: Sequence[str | os.Pa
     if trials < 0:
         raise TuneError(f"--trials = {trials} is invalid: must be >= 0")
     data = load_dataset(sources, truths, base, label=label, repeats=repeats,
-                        holdout_every=holdout_every, objective=objective, seed=seed)
-    done, where = search(data, box, trials=trials, workers=workers,
-                         dask_address=dask_address, progress=progress)
-    ok = [t for t in done if not t.error]
-    if not ok:
-        raise TuneError(f"every trial failed; the first: {done[0].error}")
-    best = max(ok, key=_rank_key)
+                        holdout_every=holdout_every, objective=objective, seed=seed,
+                        split=split, scene_gap=scene_gap)
+    names = data.scene_names() if split == "scene" else []
+    if split == "scene" and len(names) < 2:
+        raise TuneError(f"--split scene needs at least two scenes; the labels hold "
+                        f"{len(names)} ({', '.join(names) or 'none'})",
+                        hint="label frames of another scene (or a scene column in the boxes "
+                             "file), or use --split interleaved (not a test of generalisation)")
+    per = trials + 1
+    grand = per * (len(names) + 1)
+    folds: list[Fold] = []
+    series: list[tuple[str, Sequence[Trial]]] = []
+    table_text = ""
+    for k, scene in enumerate(names):
+        done, _ = search(fold(data, scene), box, trials=trials, workers=workers,
+                         dask_address=dask_address,
+                         progress=_offset(progress, k * per, grand))
+        folds.append(Fold(scene, done[0], _best(done)))
+        series.append((f"{scene} held out", done))
+        table_text += table_csv(done, box, scene).split("\n", 1)[1] if table_text else \
+            table_csv(done, box, scene)
+    done, where = search(data, box, trials=trials, workers=workers, dask_address=dask_address,
+                         progress=_offset(progress, len(names) * per, grand))
+    best = _best(done)
+    if folds:
+        held_base = sum((f.base.held for f in folds), Score())
+        held_best = sum((f.best.held for f in folds), Score())
+    else:
+        held_base, held_best = done[0].held, best.held
+        series.append(("interleaved", done))
+        table_text = table_csv(done, box)
+    refused = None
+    if held_base.frames and held_best.objective(objective) < held_base.objective(objective) \
+            and not force:
+        what = "scenes left out" if folds else "held-out frames"
+        refused = (f"the tuned profile scores {held_best.objective(objective):g} on the "
+                   f"{what}, below the base profile's {held_base.objective(objective):g}: "
+                   f"not written (--force writes it anyway)")
     best_profile = trial_profile(data, best.params)
     if name:
         best_profile = best_profile.renamed(name)
     profile_path = table_path = plot_path = None
-    if output is not None:
+    if output is not None and refused is None:
         profile_path = profiles.resolve(output, for_writing=True)
         profiles.dump(best_profile, profile_path)
     if table is not None:
         table_path = Path(table)
-        atomic_write_text(table_path, table_csv(done, box))
+        atomic_write_text(table_path, table_text)
     if plot is not None:
         plot_path = Path(plot)
-        atomic_write_bytes(plot_path, search_png(done, objective))
-    return TuneReport(tuple(done), best, done[0], best_profile, objective, box, where,
-                      profile_path, table_path, plot_path)
+        title = ("leave one scene out: each scene scored by the search on the others"
+                 if folds else "interleaved held-out frames (not a test of generalisation)")
+        atomic_write_bytes(plot_path, search_png(series, objective, title))
+    return TuneReport(tuple(done), best, done[0], best_profile, objective, box, where, split,
+                      tuple(folds), held_base, held_best, refused, profile_path, table_path,
+                      plot_path)
 
 
-__all__ = ["OBJECTIVES", "PARAMETERS", "Score", "Trial", "TuneError", "TuneReport",
-           "load_dataset", "parse_space", "run_trial", "search", "trial_profile", "tune"]
+__all__ = ["OBJECTIVES", "PARAMETERS", "SPLITS", "Fold", "Score", "Trial", "TuneError",
+           "TuneReport", "fold", "load_dataset", "parse_space", "run_trial", "search",
+           "trial_profile", "tune"]

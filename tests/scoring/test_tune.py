@@ -47,14 +47,16 @@ def test_split_names_holds_out_every_third():
 def test_tune_improves_on_the_base_and_pool_equals_in_process(stills, base, tmp_path):
     frames, boxes = stills
     space = ["sensitivity=1:4", "bg_weight=0:3", "components=1:2", "epsilon=0.2:20"]
-    one = tune.tune([frames], [boxes], base, space=space, trials=6, workers=1, seed=2)
+    one = tune.tune([frames], [boxes], base, space=space, trials=6, workers=1, seed=2,
+                    split="interleaved")
     assert one.executor == "in process" and len(one.trials) == 7
     assert one.base.index == 0 and one.base.params == {}
     assert one.base.train.frames == 4 and one.base.held.frames == 2
     assert one.best.value >= one.base.value
     assert one.best.train.hits == 4 and one.best.train.false_locks == 0
     pooled = tune.tune([frames], [boxes], base, space=space, trials=6, workers=2, seed=2,
-                       output=tmp_path / "best.toml", table=tmp_path / "t.csv",
+                       split="interleaved", output=tmp_path / "best.toml",
+                       table=tmp_path / "t.csv",
                        plot=tmp_path / "s.png")
     assert pooled.executor.startswith("process pool")
     assert [(t.train, t.held) for t in pooled.trials] == [(t.train, t.held) for t in one.trials]
@@ -71,9 +73,10 @@ def test_tune_on_a_dask_local_cluster(stills, base):
                                   protocol="tcp",
                                   dashboard_address=None) as cluster:
         report = tune.tune([frames], [boxes], base, space=["sensitivity=1:4", "bg_weight=0:3"],
-                           trials=3, dask_address=cluster.scheduler_address, seed=2)
+                           trials=3, dask_address=cluster.scheduler_address, seed=2,
+                           split="interleaved")
     local = tune.tune([frames], [boxes], base, space=["sensitivity=1:4", "bg_weight=0:3"],
-                      trials=3, workers=1, seed=2)
+                      trials=3, workers=1, seed=2, split="interleaved")
     assert report.executor.startswith("dask tcp://")
     assert [t.train for t in report.trials] == [t.train for t in local.trials]
 
@@ -92,8 +95,154 @@ def test_cli_tune(cli, stills, base, tmp_path, monkeypatch):
     P.dump(base, tmp_path / "base.toml")
     r = cli("tune", str(frames), "--truth", boxes, "--profile", str(tmp_path / "base.toml"),
             "--space", "sensitivity=1:4", "--space", "bg_weight=0:3", "--trials", "4",
-            "--workers", "1", "--objective", "auc", "--table", tmp_path / "t.csv")
+            "--workers", "1", "--objective", "auc", "--table", tmp_path / "t.csv",
+            "--split", "interleaved")
     assert r.exit_code == 0, r.stderr
     assert "held hits" in r.stdout and "(base)" in r.stdout
+    assert "not a test of generalisation" in r.stdout
     tuned = P.load(tmp_path / "profiles" / "base-tuned.toml")
     assert tuned.name == "base-tuned"
+
+
+def _grey_frame():
+    import numpy as np
+
+    return np.full((240, 320, 3), (110, 110, 110), np.uint8)
+
+
+@pytest.fixture
+def two_scenes(tmp_path):
+    """Six stills in two scenes by their numbers (0001-0003 and 0041-0043): a green disc
+    (boxed) and a white patch on grey."""
+    import cv2
+
+    frames = tmp_path / "scenes"
+    frames.mkdir()
+    rows = ["file,label,x,y,w,h"]
+    for k, (n, x, y) in enumerate([(1, 80, 90), (2, 200, 150), (3, 150, 110), (41, 240, 80),
+                                   (42, 100, 170), (43, 180, 60)]):
+        f = _grey_frame()
+        cv2.rectangle(f, (10 + 20 * k, 10), (90 + 20 * k, 60), (235, 240, 238), -1)
+        cv2.circle(f, (x, y), 34, (60, 170, 40), -1)
+        cv2.imwrite(str(frames / f"image_{n:04d}.png"), f)
+        rows.append(f"image_{n:04d}.png,green,{x - 34},{y - 34},68,68")
+    boxes = tmp_path / "scenes.csv"
+    boxes.write_text("\n".join(rows) + "\n")
+    return frames, boxes
+
+
+def test_scene_split_tunes_on_the_other_scenes_and_scores_the_one_left_out(two_scenes, base):
+    import numpy as np
+
+    from balloon_cli.colour.frames import cell_samples
+    from balloon_cli.scoring.stills import score_stills
+
+    frames, boxes = two_scenes
+    space = ["sensitivity=1:4", "bg_weight=0:3", "epsilon=0.2:20"]
+    report = tune.tune([frames], [boxes], base, space=space, trials=4, workers=1, seed=3)
+    assert report.split == "scene"
+    assert [f.scene for f in report.folds] == ["0001-0003", "0041-0043"]
+    data = tune.load_dataset([frames], [boxes], base, split="scene")
+    everything = data.stills[0].train
+    assert len(everything) == 6 and data.stills[0].held == ()
+    for f in report.folds:
+        d = tune.fold(data, f.scene)
+        (st,) = d.stills
+        assert {x.name for x in st.held} == {x.name for x in everything
+                                             if data.stills[0].scene_of[x.name] == f.scene}
+        assert len(st.held) == 3 and len(st.train) == 3
+        # the colour model of the fold is fitted from the other scene's cells alone
+        assert np.array_equal(d.positive, cell_samples(st.train, base).positive)
+        # its held-out score is the best tuning trial's profile on the scene left out
+        again = score_stills(st.held, tune.trial_profile(d, f.best.params))
+        assert (f.best.held.hits, f.best.held.false_locks, f.best.held.misses) == \
+            (again.hits, again.false_locks, again.misses)
+        assert f.best.train.frames == 3 and f.base.held.frames == 3
+    assert report.held_best == report.folds[0].best.held + report.folds[1].best.held
+    # tuning helps here: the base locks onto the white patch
+    assert (report.held_base.hits, report.held_base.false_locks) == (1, 5)
+    assert (report.held_best.hits, report.held_best.false_locks) == (6, 0)
+    # the profile written is the best of the search on every scene (no held-out frames)
+    assert len(report.trials) == 5 and report.best.held.frames == 0
+    assert report.refused is None
+
+
+def test_scene_split_needs_two_scenes(stills, base):
+    frames, boxes = stills
+    with pytest.raises(tune.TuneError, match="--split scene needs at least two scenes; the "
+                                             "labels hold 1 \\(0001-0006\\)"):
+        tune.tune([frames], [boxes], base, trials=0, workers=1)
+
+
+@pytest.fixture
+def misleading(tmp_path):
+    """Tuning frames show a green disc; the held-out frames (every 3rd) show a yellow-green
+    one (boxed) beside a big unboxed square of the tuning frames' green. The base profile
+    is centred on the yellow-green: it misses every tuning frame but hits every held-out
+    one; a model refitted from the tuning frames hits those and locks onto the square."""
+    import cv2
+
+    frames = tmp_path / "misleading"
+    frames.mkdir()
+    rows = ["file,label,x,y,w,h"]
+    for i in range(6):
+        f = _grey_frame()
+        x, y = 80 + 20 * i, 120
+        if i % 3 == 2:
+            cv2.circle(f, (x, y), 30, (150, 200, 60), -1)            # A/B about (-53, 17)
+            cv2.rectangle(f, (190, 40), (290, 140), (60, 170, 40), -1)
+        else:
+            cv2.circle(f, (x, y), 30, (60, 170, 40), -1)             # A/B about (-70, 49)
+        cv2.imwrite(str(frames / f"image_{i + 1:04d}.png"), f)
+        rows.append(f"image_{i + 1:04d}.png,green,{x - 30},{y - 30},60,60")
+    boxes = tmp_path / "misleading.csv"
+    boxes.write_text("\n".join(rows) + "\n")
+    good = P.Profile.new("good").with_colour(
+        P.Colour(mean=(-53.0, 17.0), covariance=((9.0, 0.0), (0.0, 9.0))))
+    return frames, boxes, good
+
+
+def test_a_tuned_profile_worse_on_held_out_frames_is_not_written(misleading, tmp_path):
+    frames, boxes, good = misleading
+    kw = dict(space=["epsilon=0.2:0.3"], trials=2, workers=1, split="interleaved")
+    report = tune.tune([frames], [boxes], good, output=tmp_path / "t.toml", **kw)
+    assert (report.base.train.hits, report.base.held.hits) == (0, 2)
+    assert (report.best.train.hits, report.best.held.false_locks) == (4, 2)
+    assert report.refused == ("the tuned profile scores -4 on the held-out frames, below the "
+                              "base profile's 2: not written (--force writes it anyway)")
+    assert report.profile_path is None and not (tmp_path / "t.toml").exists()
+    forced = tune.tune([frames], [boxes], good, output=tmp_path / "t.toml", force=True, **kw)
+    assert forced.refused is None and P.load(tmp_path / "t.toml") == forced.profile
+
+
+def test_cli_tune_by_scene_and_the_guard(cli, two_scenes, misleading, base, tmp_path,
+                                         monkeypatch):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = two_scenes
+    P.dump(base, tmp_path / "base.toml")
+    r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml",
+            "--space", "bg_weight=0:3", "--space", "epsilon=0.2:20", "--trials", "3",
+            "--workers", "1", "-o", tmp_path / "scene.toml")
+    assert r.exit_code == 0, r.stderr
+    assert "leave one scene out" in r.stdout and "0041-0043" in r.stdout
+    assert "all scenes" in r.stdout and (tmp_path / "scene.toml").exists()
+    r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml",
+            "--space", "bg_weight=0:3", "--trials", "1", "--workers", "1", "--json",
+            "-o", tmp_path / "scene2.toml")
+    got = json.loads(r.stdout)
+    assert got["split"] == "scene" and got["generalisation_test"] is True
+    assert [f["scene"] for f in got["folds"]] == ["0001-0003", "0041-0043"]
+    assert got["held_out"]["tuned"]["frames"] == 6
+    frames, boxes, good = misleading
+    P.dump(good, tmp_path / "good.toml")
+    args = ("tune", frames, "--truth", boxes, "--profile", tmp_path / "good.toml", "--space",
+            "epsilon=0.2:0.3", "--trials", "2", "--workers", "1", "--split", "interleaved",
+            "-o", tmp_path / "bad.toml")
+    r = cli(*args)
+    assert r.exit_code == 1 and not (tmp_path / "bad.toml").exists()
+    assert "base 2 / 0 / 0, tuned 0 / 2 / 0" in r.stdout
+    assert r.stderr.strip().splitlines()[-1].startswith(
+        "balloon: error: the tuned profile scores -4 on the held-out frames")
+    assert cli(*args, "--force").exit_code == 0 and (tmp_path / "bad.toml").exists()
