@@ -69,8 +69,10 @@ def test_gains_into_a_new_and_an_existing_profile(cli):
 def test_sample_then_fit(cli):
     r = cli("sample", "--side", "left", "--port", "emu://nicla", "--frames", "12", "--json")
     assert r.exit_code == 0, r.stderr
-    assert json.loads(r.stdout) == {"path": "samples-left.csv", "frames": 12, "rows": 108,
-                                    "garbled": 0, "stopped": "done"}
+    got = json.loads(r.stdout)
+    assert 0 <= got.pop("neutral_share") <= 1
+    assert got == {"path": "samples-left.csv", "frames": 12, "rows": 108, "garbled": 0,
+                   "stopped": "done"}
     s = read_samples("samples-left.csv")
     assert s.n == 108 and s.lines_skipped == 0
     lines = Path("samples-left.csv").read_text().splitlines()
@@ -92,7 +94,10 @@ def test_sample_duration_uses_camera_time(cli):
 def test_unplug_keeps_what_arrived(cli):
     r = cli("sample", "--side", "center", "--port", "emu://nicla?disconnect_after=30000")
     assert r.exit_code == 1
-    err = r.stderr.strip().splitlines()
+    lines = r.stderr.strip().splitlines()
+    # the default emulated scene leaves the centre block grey: sample says so, live
+    assert lines[0].startswith("balloon: warning: 100% of the center block's samples are near")
+    err = [line for line in lines[1:] if line.strip()]
     assert len(err) == 1 and err[0].startswith("balloon: error: ")
     assert "samples from" in r.stdout and "saved to samples-center.csv" in r.stdout
     s = read_samples("samples-center.csv")

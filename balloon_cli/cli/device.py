@@ -113,7 +113,7 @@ def sample(
 ) -> None:
     """Stream LAB A/B cell means from the live camera into a CSV (Ctrl-C stops and keeps all)."""
     from balloon_cli.errors import Interrupted, SampleError
-    from balloon_cli.firmware.sample import SIDES, CsvRecorder, run_sampling
+    from balloon_cli.firmware.sample import SIDES, CsvRecorder, neutral_warning, run_sampling
 
     if side not in SIDES:
         raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
@@ -132,7 +132,12 @@ def sample(
             task = progress.add_task("sample", total=frames or None, side=side, garbled=0,
                                      rate="–", mean="–")
 
+            warned = []
+
             def on_progress(p) -> None:
+                if p.looks_neutral and not warned:
+                    warned.append(True)
+                    _console.warn(neutral_warning(side, p.neutral_share))
                 elapsed = progress.tasks[0].elapsed or 0.0
                 rate = f"{p.pairs / elapsed:,.0f}" if elapsed > 0 else "–"
                 mean = "–" if p.mean_ab is None else f"{p.mean_ab[0]:.1f}, {p.mean_ab[1]:.1f}"
@@ -149,7 +154,8 @@ def sample(
             recorder.discard()
         raise
     summary = {"path": str(run.path) if run.path else None, "frames": run.frames,
-               "rows": run.rows, "garbled": run.garbled, "stopped": run.stopped}
+               "rows": run.rows, "garbled": run.garbled, "stopped": run.stopped,
+               "neutral_share": round(run.neutral_share, 4)}
     if legacy_text:
         summary["legacy_text"] = str(recorder.legacy_path) if run.path else None
     if as_json:

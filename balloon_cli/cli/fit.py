@@ -47,6 +47,9 @@ def fit(
     holdout_every: int = typer.Option(0, "--holdout-every", min=0,
                                       help="Leave every n-th labelled frame out (for "
                                            "held-out scoring) [default: use all]."),
+    strict: bool = typer.Option(False, "--strict", help="Treat a warning (grey passes, two "
+                                                         "clusters, too few samples) as an "
+                                                         "error: exit 1, write nothing."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
     """Fit a colour model of A/B samples (a 2-D Gaussian, or a mixture) into a profile TOML.
@@ -59,8 +62,11 @@ def fit(
     report = fit_files(files or [], output=output, name=name, epsilon=epsilon, robust=robust,
                        plot=plot, model=model, components=components,
                        background=background or [], background_weight=background_weight,
-                       frames=frames, boxes=boxes, label=label, holdout_every=holdout_every)
+                       frames=frames, boxes=boxes, label=label, holdout_every=holdout_every,
+                       strict=strict)
     data = report.to_dict()
+    for w in report.warnings:
+        _console.warn(w.message)
     if as_json:
         _console.out.print_json(json.dumps(data))
         return

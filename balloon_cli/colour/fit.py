@@ -7,15 +7,19 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from balloon_cli import profile as profiles
 from balloon_cli.colour.gaussian import GaussianFit, ellipse_axes, fit_gaussian, pass_share
 from balloon_cli.colour.samples import SampleSet, read_samples
 from balloon_cli.errors import FitError, ProfileError
 from balloon_cli.fsio import atomic_write_bytes, atomic_write_text
+
+if TYPE_CHECKING:
+    from balloon_cli.colour.checks import FitWarning
 
 DEFAULT_EPSILON = 0.2
 DEFAULT_BACKGROUND_WEIGHT = 1.0
@@ -37,6 +41,8 @@ class FitReport:
         mixture: the EM fit (``mixture`` model), or None.
         background_samples: how many background samples were fitted.
         background_pass_share: share of them that still pass (lower is better), or None.
+        warnings: what :func:`balloon_cli.colour.checks.check_fit` found (empty: none).
+        frames: camera frames the samples came from, when known.
     """
 
     profile_path: Path
@@ -50,6 +56,8 @@ class FitReport:
     mixture: Any = None
     background_samples: int = 0
     background_pass_share: float | None = None
+    warnings: tuple[FitWarning, ...] = ()
+    frames: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -81,12 +89,167 @@ class FitReport:
                            for k in colour.components],
             "bic": None if self.mixture is None else
             {str(k): v for k, v in self.mixture.bic.items()},
+            "frames": self.frames,
+            "warnings": [{"code": w.code, "message": w.message} for w in self.warnings],
             "background": None if colour.background is None else {
                 "weight": colour.background.weight,
                 "n_samples": colour.background.n_samples,
                 "components": len(colour.background.components),
                 "pass_share": self.background_pass_share},
         }
+
+
+@dataclass(frozen=True, eq=False)
+class Gathered:
+    """What a fit reads: the samples, the background samples and where they came from."""
+
+    samples: SampleSet
+    background: NDArray[np.float64] | None
+    background_sources: tuple[profiles.Source, ...]
+    #: camera frames the samples came from, when known (see :func:`count_frames`).
+    frames: int | None
+
+
+def count_frames(samples: SampleSet, paths: Sequence[str | os.PathLike[str]]) -> int | None:
+    """How many camera frames sample files hold: distinct ``frame`` values of a CSV that has
+    the column, or the pairs / 9 of the seed's legacy text (its sampler prints 9 pairs a
+    frame); None when a file says neither."""
+    total = 0
+    for path in paths:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        head = text.lstrip().split("\n", 1)[0]
+        if head.startswith("("):
+            total += sum(line.count("(") for line in text.splitlines()) // 9
+            continue
+        cols = [c.strip().lower() for c in head.split(",")]
+        if "frame" not in cols:
+            return None
+        k = cols.index("frame")
+        seen = {row.split(",")[k].strip() for row in text.splitlines()[1:]
+                if row.strip() and len(row.split(",")) > k}
+        total += len(seen)
+    return total if paths else None
+
+
+def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
+           background: Sequence[str | os.PathLike[str]] = (),
+           frames: str | os.PathLike[str] | None = None,
+           boxes: str | os.PathLike[str] | None = None, label: str = "green",
+           holdout_every: int = 0) -> Gathered:
+    """Read the samples: sample files, and/or the grid cells of labelled frames (cells inside
+    `label` boxes are positives, cells touching none are background, at `base`'s grid and
+    frame size), plus background sample files.
+
+    Raises:
+        SampleError, FitError, TruthError, VideoError.
+    """
+    bg_ab = None
+    bg_sources: list[profiles.Source] = []
+    n_frames: int | None = None
+    if frames is not None:
+        from balloon_cli.colour.frames import cell_samples
+        from balloon_cli.truth.boxes import load_boxes, load_frames, split_names
+
+        table = load_boxes(boxes)  # type: ignore[arg-type]
+        keep, _ = split_names(table.names(), holdout_every)
+        stills = load_frames(frames, table, keep)
+        cells = cell_samples(stills, base, label=label)  # base's grid and framesize
+        if cells.positive.shape[0] < 3:
+            raise FitError(f"the {len(stills)} frames have {cells.positive.shape[0]} grid "
+                           f"cells inside {label!r} boxes: too few to fit",
+                           hint="check --label and the boxes file")
+        box_src = (Path(os.fspath(boxes)).name, table.sha256)  # type: ignore[arg-type]
+        samples = SampleSet(ab=cells.positive, sources=(box_src,), format="frames",
+                            lines_skipped=0, skipped_examples=())
+        n_frames = len(stills)
+        if paths:
+            extra = read_samples(paths)
+            samples = SampleSet(ab=np.vstack([samples.ab, extra.ab]),
+                                sources=samples.sources + extra.sources, format="mixed",
+                                lines_skipped=extra.lines_skipped,
+                                skipped_examples=extra.skipped_examples)
+            more = count_frames(extra, paths)
+            n_frames = None if more is None else n_frames + more
+        bg_ab = cells.background
+        bg_sources.append(profiles.Source(file=box_src[0], sha256=box_src[1]))
+    else:
+        samples = read_samples(paths)
+        n_frames = count_frames(samples, paths)
+    if background:
+        bgs = read_samples(background)
+        bg_ab = bgs.ab if bg_ab is None else np.vstack([bg_ab, bgs.ab])
+        bg_sources.extend(profiles.Source(file=f, sha256=h) for f, h in bgs.sources)
+    return Gathered(samples, bg_ab, tuple(bg_sources), n_frames)
+
+
+@dataclass(frozen=True, eq=False)
+class Fitted:
+    """A fitted colour model: the profile's ``[colour]``, the plain Gaussian fit behind it
+    and the EM fit of a mixture (else None)."""
+
+    colour: profiles.Colour
+    fit: GaussianFit
+    mixture: Any = None
+
+
+def fit_colour(ab: NDArray[np.floating], *, epsilon: float | None = None, robust: bool = False,
+               model: str = "gaussian", components: int | None = None,
+               background: NDArray[np.floating] | None = None,
+               background_weight: float = DEFAULT_BACKGROUND_WEIGHT,
+               background_components: int | None = 1, seed: int = 0,
+               sources: Sequence[profiles.Source] = (),
+               background_sources: Sequence[profiles.Source] = ()) -> Fitted:
+    """Fit the colour model of samples `ab` (n, 2), with a background model of `background`
+    when given (no I/O).
+
+    Args:
+        epsilon: looseness; None means the seed's 0.2. Passing it explicitly also accepts
+            identical or collinear samples.
+        robust: drop outliers (see :func:`balloon_cli.colour.gaussian.fit_gaussian`;
+            gaussian only).
+        model: ``gaussian`` (the seed's) or ``mixture`` (EM, see
+            :mod:`balloon_cli.colour.mixture`); components: the mixture's K (None: by BIC).
+        background_weight, background_components: the background model's suppression
+            strength and K (None: by BIC).
+
+    Raises:
+        FitError.
+    """
+    if model not in profiles.COLOUR_MODELS:
+        raise FitError(f"--model = {model!r} is invalid: must be one of "
+                       f"{', '.join(profiles.COLOUR_MODELS)}")
+    eps = DEFAULT_EPSILON if epsilon is None else epsilon
+    fit = fit_gaussian(ab, eps, robust=robust and model == "gaussian",
+                       allow_singular=epsilon is not None)
+    bg_model = None
+    mixture = None
+    if background is not None and background.shape[0] > 0:
+        from balloon_cli.colour.mixture import fit_background
+
+        bg_model = fit_background(background, weight=background_weight,
+                                  k=background_components, seed=seed,
+                                  sources=list(background_sources))
+    if model == "mixture":
+        from balloon_cli.colour.mixture import fit_mixture, mixture_colour
+
+        room = profiles.MAX_TOTAL_COMPONENTS - (len(bg_model.components) if bg_model else 0)
+        if components is not None and components > room:
+            raise FitError(f"--components = {components} is invalid with a "
+                           f"{len(bg_model.components) if bg_model else 0}-component "
+                           f"background: colour and background components together must be at "
+                           f"most {profiles.MAX_TOTAL_COMPONENTS}")
+        mixture = fit_mixture(ab[fit.kept], components, max_k=room, seed=seed)
+        colour = mixture_colour(ab, mixture, epsilon=eps, sources=tuple(sources),
+                                background=bg_model)
+        if mixture.k == 1:  # BIC chose one Gaussian: the plain fit, as the gaussian writes it
+            colour = dataclasses.replace(colour, mean=_pair(fit.mean),
+                                         covariance=_matrix(fit.covariance),
+                                         n_samples=fit.n_samples)
+    else:
+        colour = profiles.Colour(
+            mean=_pair(fit.mean), covariance=_matrix(fit.covariance), epsilon=eps,
+            n_samples=fit.n_samples, sources=tuple(sources), background=bg_model)
+    return Fitted(colour, fit, mixture)
 
 
 def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = None,
@@ -98,34 +261,24 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
               background_components: int | None = 1,
               frames: str | os.PathLike[str] | None = None,
               boxes: str | os.PathLike[str] | None = None, label: str = "green",
-              holdout_every: int = 0, seed: int = 0) -> FitReport:
+              holdout_every: int = 0, seed: int = 0, strict: bool = False) -> FitReport:
     """Read sample files (or labelled frames), fit a colour model and write it into a profile.
 
-    Nothing is written unless everything succeeds: samples are read, the model fitted and
-    the profile and plot rendered in memory first, then written atomically.
+    Steps: :func:`gather` the samples, :func:`fit_colour`, check the fit
+    (:func:`balloon_cli.colour.checks.check_fit`), render the profile and plot in memory,
+    then write both atomically: nothing is written unless everything succeeds.
 
     Args:
         paths: sample files (CSV or legacy text); may be empty with `frames`.
         output: ``--profile``-style name or path; default: the first file's stem (with
             `frames`: the label).
         name: the profile's name; default: the existing profile's, else the output's stem.
-        epsilon: looseness; None means the seed's 0.2. Passing it explicitly also accepts
-            identical or collinear samples.
-        robust: drop outliers (see :func:`balloon_cli.colour.gaussian.fit_gaussian`; gaussian
-            only).
         plot: write a PNG of the fit here.
-        model: ``gaussian`` (the seed's) or ``mixture`` (EM, see
-            :mod:`balloon_cli.colour.mixture`).
-        components: the mixture's K (None: chosen by BIC).
-        background: sample files of what must not match (white walls, curtains, ...).
-        background_weight: the background's suppression strength.
-        background_components: the background model's K (None: by BIC).
-        frames: a frame folder or video whose labelled frames give the samples: cells inside
-            `label` boxes are positives, cells touching none are background
-            (:func:`balloon_cli.colour.frames.cell_samples`).
-        boxes: the boxes file for `frames`.
-        holdout_every: leave every n-th labelled frame out of the fit (see
-            :func:`balloon_cli.truth.boxes.split_names`; 0 uses all).
+        frames, boxes, label, holdout_every: fit from labelled frames (see :func:`gather`;
+            holdout_every leaves every n-th labelled frame out, 0 uses all).
+        strict: a warning of the checks is an error: nothing is written.
+        epsilon, robust, model, components, background_weight, background_components, seed:
+            see :func:`fit_colour`; background: sample files of what must not match.
 
     Raises:
         SampleError, FitError, ProfileError, OutputError, TruthError, VideoError.
@@ -148,70 +301,28 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
         base = existing.renamed(name) if name else existing
     else:
         base = profiles.Profile.new(name or target.stem)
-    bg_ab = None
-    bg_sources: list[profiles.Source] = []
-    if frames is not None:
-        from balloon_cli.colour.frames import cell_samples
-        from balloon_cli.truth.boxes import load_boxes, load_frames, split_names
-
-        table = load_boxes(boxes)  # type: ignore[arg-type]
-        keep, _ = split_names(table.names(), holdout_every)
-        stills = load_frames(frames, table, keep)
-        cells = cell_samples(stills, base, label=label)  # base's grid and framesize
-        if cells.positive.shape[0] < 3:
-            raise FitError(f"the {len(stills)} frames have {cells.positive.shape[0]} grid "
-                           f"cells inside {label!r} boxes: too few to fit",
-                           hint="check --label and the boxes file")
-        box_src = (Path(os.fspath(boxes)).name, table.sha256)  # type: ignore[arg-type]
-        samples = SampleSet(ab=cells.positive, sources=(box_src,), format="frames",
-                            lines_skipped=0, skipped_examples=())
-        if paths:
-            extra = read_samples(paths)
-            samples = SampleSet(ab=np.vstack([samples.ab, extra.ab]),
-                                sources=samples.sources + extra.sources, format="mixed",
-                                lines_skipped=extra.lines_skipped,
-                                skipped_examples=extra.skipped_examples)
-        bg_ab = cells.background
-        bg_sources.append(profiles.Source(file=box_src[0], sha256=box_src[1]))
-    else:
-        samples = read_samples(paths)
-    if background:
-        bgs = read_samples(background)
-        bg_ab = bgs.ab if bg_ab is None else np.vstack([bg_ab, bgs.ab])
-        bg_sources.extend(profiles.Source(file=f, sha256=h) for f, h in bgs.sources)
-    eps = DEFAULT_EPSILON if epsilon is None else epsilon
-    fit = fit_gaussian(samples.ab, eps, robust=robust and model == "gaussian",
-                       allow_singular=epsilon is not None)
-    sources = tuple(profiles.Source(file=f, sha256=h) for f, h in samples.sources)
-    bg_model = None
-    mixture = None
-    if bg_ab is not None and bg_ab.shape[0] > 0:
-        from balloon_cli.colour.mixture import fit_background
-
-        bg_model = fit_background(bg_ab, weight=background_weight, k=background_components,
-                                  seed=seed, sources=bg_sources)
-    if model == "mixture":
-        from balloon_cli.colour.mixture import fit_mixture, mixture_colour
-
-        room = profiles.MAX_TOTAL_COMPONENTS - (len(bg_model.components) if bg_model else 0)
-        if components is not None and components > room:
-            raise FitError(f"--components = {components} is invalid with a "
-                           f"{len(bg_model.components) if bg_model else 0}-component "
-                           f"background: colour and background components together must be at "
-                           f"most {profiles.MAX_TOTAL_COMPONENTS}")
-        mixture = fit_mixture(samples.ab[fit.kept], components, max_k=room, seed=seed)
-        colour = mixture_colour(samples.ab, mixture, epsilon=eps, sources=sources,
-                                background=bg_model)
-        if mixture.k == 1:  # BIC chose one Gaussian: the plain fit, as the gaussian writes it
-            colour = dataclasses.replace(colour, mean=_pair(fit.mean),
-                                         covariance=_matrix(fit.covariance),
-                                         n_samples=fit.n_samples)
-    else:
-        colour = profiles.Colour(
-            mean=_pair(fit.mean), covariance=_matrix(fit.covariance), epsilon=eps,
-            n_samples=fit.n_samples, sources=sources, background=bg_model)
+    got = gather(paths, base, background=background, frames=frames, boxes=boxes, label=label,
+                 holdout_every=holdout_every)
+    samples, bg_ab = got.samples, got.background
+    fitted = fit_colour(samples.ab, epsilon=epsilon, robust=robust, model=model,
+                        components=components, background=bg_ab,
+                        background_weight=background_weight,
+                        background_components=background_components, seed=seed,
+                        sources=[profiles.Source(file=f, sha256=h) for f, h in samples.sources],
+                        background_sources=got.background_sources)
+    fit, colour = fitted.fit, fitted.colour
     new = base.with_colour(colour)
     threshold = new.detector.threshold
+    from balloon_cli.colour.checks import check_fit
+    from balloon_cli.colour.mixture import cell_pass
+    from balloon_cli.pipeline import params_from_profile
+
+    params = params_from_profile(new)
+    warnings = check_fit(samples.ab[fit.kept], params, frames=got.frames)
+    if strict and warnings:
+        raise FitError(f"--strict: {warnings[0].message}"
+                       + (f" (and {len(warnings) - 1} more warnings)" if len(warnings) > 1
+                          else ""), hint="nothing was written")
     if existing_text is None:
         text = profiles.dumps(new)
     else:
@@ -230,18 +341,15 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
     if png is not None:
         plot_path = Path(plot)
         atomic_write_bytes(plot_path, png)
-    from balloon_cli.colour.mixture import cell_pass
-    from balloon_cli.pipeline import params_from_profile
-
-    params = params_from_profile(new)
     share = pass_share(samples.ab, fit, threshold) if colour.is_plain_gaussian else \
         float(np.mean(cell_pass(samples.ab, params)))
     bg_share = None if bg_ab is None or bg_ab.shape[0] == 0 else \
         float(np.mean(cell_pass(bg_ab, params)))
     return FitReport(profile_path=target, created=existing_text is None, profile=new, fit=fit,
                      samples=samples, threshold=threshold, pass_share=share, plot_path=plot_path,
-                     mixture=mixture, background_samples=0 if bg_ab is None else
-                     int(bg_ab.shape[0]), background_pass_share=bg_share)
+                     mixture=fitted.mixture, background_samples=0 if bg_ab is None else
+                     int(bg_ab.shape[0]), background_pass_share=bg_share,
+                     warnings=warnings, frames=got.frames)
 
 
 def _pair(v: Any) -> tuple[float, float]:

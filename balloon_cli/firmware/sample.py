@@ -196,6 +196,7 @@ class SampleRun:
         garbled: lines that failed their check and were skipped.
         stopped: ``done``, ``interrupted`` or ``disconnected``.
         error: the device error that ended the session, if any.
+        neutral_share: share of the pairs near neutral grey (see :class:`SampleProgress`).
     """
 
     path: Path | None
@@ -204,18 +205,48 @@ class SampleRun:
     garbled: int
     stopped: str
     error: DeviceError | None = None
+    neutral_share: float = 0.0
+
+    @property
+    def looks_neutral(self) -> bool:
+        """The test of :attr:`SampleProgress.looks_neutral`, over the whole session."""
+        return self.frames >= NEUTRAL_FRAMES and self.neutral_share >= NEUTRAL_SHARE
+
+
+#: A pair within this distance of a = b = 0 is near neutral grey (walls, floors, curtains
+#: read a, b of a few units on the Nicla; the seed's green balloon about (-23, 15)).
+NEUTRAL_RADIUS = 8.0
+#: After this many frames, a block whose pairs are at least :data:`NEUTRAL_SHARE` near
+#: neutral is taken to hold no coloured object.
+NEUTRAL_FRAMES = 10
+NEUTRAL_SHARE = 0.8
 
 
 @dataclass(frozen=True)
 class SampleProgress:
     """Where a sampling session is: frames and pairs so far, garbled lines, the running mean
-    (a, b) of the pairs (None before the first frame) and the camera time in seconds."""
+    (a, b) of the pairs (None before the first frame), the camera time in seconds and the
+    share of pairs near neutral grey (within :data:`NEUTRAL_RADIUS` of a = b = 0)."""
 
     frames: int
     pairs: int
     garbled: int
     mean_ab: tuple[float, float] | None
     camera_s: float
+    neutral_share: float = 0.0
+
+    @property
+    def looks_neutral(self) -> bool:
+        """True once :data:`NEUTRAL_FRAMES` frames are in and the block has stayed near
+        neutral grey: nothing coloured is in it (the balloon is elsewhere)."""
+        return self.frames >= NEUTRAL_FRAMES and self.neutral_share >= NEUTRAL_SHARE
+
+
+def neutral_warning(side: str, share: float) -> str:
+    """The line `balloon sample` shows when :attr:`SampleProgress.looks_neutral`."""
+    return (f"{share:.0%} of the {side} block's samples are near neutral grey (|a, b| < "
+            f"{NEUTRAL_RADIUS:g}): nothing coloured is there; put the balloon so it fills the "
+            f"{side} block, or sample another --side")
 
 
 def render_script(profile: Profile, side: str, *, frames: int = 0, duration_s: float = 0) -> str:
@@ -251,7 +282,8 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     """
     script = render_script(profile, side, frames=frames, duration_s=duration_s)
     col = SIDES[side]
-    counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0}
+    counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0, "neutral": 0}
+    near = NEUTRAL_RADIUS * NEUTRAL_RADIUS
 
     def on_line(line: bytes) -> None:
         text = line.decode("utf-8", "replace").strip()
@@ -265,12 +297,14 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
             counts["frames"] += 1
             counts["sum_a"] += sum(a for a, _ in frame.ab)
             counts["sum_b"] += sum(b for _, b in frame.ab)
+            counts["neutral"] += sum(a * a + b * b < near for a, b in frame.ab)
             counts["ms"] = frame.t_ms
         if progress is not None:
             pairs = counts["frames"] * CELLS
             mean = (counts["sum_a"] / pairs, counts["sum_b"] / pairs) if pairs else None
             progress(SampleProgress(counts["frames"], pairs, counts["garbled"], mean,
-                                    counts["ms"] / 1000))
+                                    counts["ms"] / 1000,
+                                    counts["neutral"] / pairs if pairs else 0.0))
 
     stopped, error = stream_script(transport, script, on_line)
     path = None
@@ -278,8 +312,10 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
         path = recorder.commit()
     else:
         recorder.discard()
+    pairs = counts["frames"] * CELLS
     run = SampleRun(path=path, frames=counts["frames"], rows=recorder.rows,
-                    garbled=counts["garbled"], stopped=stopped, error=error)
+                    garbled=counts["garbled"], stopped=stopped, error=error,
+                    neutral_share=counts["neutral"] / pairs if pairs else 0.0)
     if stopped == "interrupted":
         raise Interrupted(run)
     return run
