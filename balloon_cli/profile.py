@@ -383,7 +383,10 @@ class Detector:
     #: The second stage (0 = off, the seed's behaviour): the chosen blob's bounding box must
     #: hold a pixel of L >= highlight_min (``get_statistics(roi=box).l_max()``), the specular
     #: highlight every foil balloon shows and a wall, floor or curtain patch of the same
-    #: colour lacks. Ignored under legacy = true.
+    #: colour lacks. Ignored under legacy = true. It pays off with a colour model that
+    #: takes in the lit foil (fitted from labelled frames, with a background): profiles/
+    #: green.toml uses 85. With the seed's samples of shaded foil only, the blobs it finds
+    #: often hold no highlight (README, "Results on real Nicla Vision frames").
     highlight_min: int = 0
 
     def __post_init__(self) -> None:

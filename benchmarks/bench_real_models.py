@@ -1,37 +1,33 @@
-"""Colour models compared on held-out real Nicla frames (still-frame hits / false locks / misses).
+"""Ideas for a detector that generalises, scored by leaving one scene out on real frames.
 
-Frames: ../shared/data/nicla_frames with the labels tests/data/nicla_boxes.csv (37 frames),
-split by ``balloon_cli.truth.boxes.split_names`` with holdout_every = 3: 25 tuning frames,
-12 held-out frames (every 3rd labelled frame). Rule (``balloon_cli.scoring.stills``): reset,
-feed the still 3 times, take the blob chosen on the last step; hit = its centre inside a green
-box, false lock = a blob chosen whose centre is inside none, miss = no blob chosen on a frame
-with a green balloon (a frame can be none of the three: a correct rejection of the ``none``
-frame).
+Frames: ../shared/data/nicla_frames, every balloon labelled in tests/data/nicla_boxes.csv
+(92 frames, three scenes found by frame-number gaps: 0001-0035, 0071-0088, 0121-0165).
+For each row and each scene, the profile is made from the *other two* scenes' frames and
+scored on the scene left out (``scoring.scenes.leave_one_scene_out``); rows marked "fixed"
+are one profile made from none of these frames (the seed's samples), scored on every scene.
+Rule (``scoring.stills``): reset, feed the still 3 times, take the blob chosen on the last
+step; hit = its centre inside a box of the target colour, false lock = inside none, miss =
+nothing chosen on a frame with a target.
 
-Rows:
+Cost on the camera, per frame, against the seed:
+- ``ops x``: worst-case per-cell arithmetic of the colour decision over the seed's gaussian
+  (``colour.mixture.op_counts``: +, -, *, / and compares per grid cell);
+- ``stats x``: pixels read by ``get_statistics`` per frame over the seed's (the 12x18 grid
+  covers the frame, 38,400 pixels at HQVGA; the highlight stage adds the boxes of the
+  candidates it looks at, counted here over every step of every frame).
+The other per-frame work (mask, morphology, find_blobs, Kalman) is the seed's, so the frame
+costs at most the larger of the two ratios. Target: <= 1.5x.
 
-- original: the seed's algorithm (legacy = true, elongation_max 2.0), gaussian fitted from
-  samples/green_center.txt (as tests/test_real_improvement.py);
-- default: profiles/green.toml (the same gaussian, quirks fixed);
-- mixture from green_center.txt: K by BIC, and K = 2, 3 where BIC chose otherwise;
-- gaussian + background and mixture + background, fitted from the tuning frames' cells
-  (``fit_files(frames=, boxes=, holdout_every=3)``; positives = cells inside green boxes,
-  background = cells touching none; 1 background component, weight 1);
-- tuned: profiles/green-tuned.toml (what ``balloon tune`` found on the tuning frames).
-
-Rows fitted here use the fixed detector defaults (``Profile.new``). "ops x" is the worst-case
-per-cell operation count over the gaussian's (``colour.mixture.op_counts``). Tuning-frame
-numbers of the frame-fitted and tuned rows are in-sample. Skipped (returns True) without
-../shared/data.
-
-Run: ``.venv/bin/python benchmarks/bench_real_models.py`` (or ``python -m benchmarks real``).
+Run: ``.venv/bin/python benchmarks/bench_real_models.py [green|purple]`` (or ``python -m
+benchmarks real``). Skipped (returns True) without ../shared/data.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
-import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,121 +36,148 @@ if str(ROOT) not in sys.path:  # run as a plain script
     sys.path.insert(0, str(ROOT))
 
 from balloon_cli import profile as P  # noqa: E402
-from balloon_cli.colour import gaussian, samples  # noqa: E402
-from balloon_cli.colour.fit import fit_files  # noqa: E402
+from balloon_cli.colour.fit import profile_from_frames  # noqa: E402
 from balloon_cli.colour.mixture import op_counts  # noqa: E402
+from balloon_cli.pipeline import detector as detector_module  # noqa: E402
 from balloon_cli.pipeline import params_from_profile  # noqa: E402
-from balloon_cli.scoring.stills import StillScore, score_stills  # noqa: E402
-from balloon_cli.truth.boxes import (LabelledFrame, load_boxes, load_frames,  # noqa: E402
-                                     split_names)
+from balloon_cli.scoring import recipe  # noqa: E402
+from balloon_cli.scoring.eval import legacy_profile  # noqa: E402
+from balloon_cli.scoring.scenes import SceneReport, fixed, group, leave_one_scene_out  # noqa: E402
+from balloon_cli.truth.boxes import load_boxes, load_frames, scenes  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
 FRAMES = SHARED / "nicla_frames"
-GREEN = SHARED / "samples" / "green_center.txt"
 BOXES = ROOT / "tests" / "data" / "nicla_boxes.csv"
 PROFILES = ROOT / "profiles"
-HOLDOUT_EVERY = 3
-TARGET_RATIO = 2.0
+TARGET_RATIO = 1.5
+GRID_PIXELS = 240 * 160
 
 
 @dataclass(frozen=True)
 class Row:
-    name: str
-    held: StillScore
-    train: StillScore
+    report: SceneReport
+    kind: str          # "fixed" or "LOSO"
     ops_ratio: float
-    fail_ops: int
-    pass_ops: int
+    stats_ratio: float
 
 
-def seed_colour() -> P.Colour:
-    """The seed's gaussian of green_center.txt (epsilon 0.2)."""
-    ab = samples.read_samples(GREEN).ab
-    fit = gaussian.fit_gaussian(ab, 0.2)
-    return P.Colour(mean=tuple(fit.mean), covariance=tuple(map(tuple, fit.covariance)),
-                    epsilon=0.2, n_samples=fit.n_samples)
+def _with(p: P.Profile, **detector) -> P.Profile:
+    return dataclasses.replace(p, detector=dataclasses.replace(p.detector, **detector))
 
 
-def build_models(tmp: Path) -> list[tuple[str, P.Profile]]:
-    """(row name, profile) for every row of the table; fitted profiles are written in `tmp`."""
-    out: list[tuple[str, P.Profile]] = [
-        ("original (legacy gaussian)", P.Profile.new("green", legacy=True)
-         .with_colour(seed_colour())),
-        ("default green.toml", P.load(PROFILES / "green.toml")),
+def _fitted(label: str, *, bg: float, highlight: int, model: str = "gaussian",
+            ) -> Callable:
+    base = _with(P.Profile.new(label), highlight_min=highlight)
+
+    def make(frames):
+        prof = profile_from_frames(base, frames, label=label, background_weight=max(bg, 1.0))
+        if bg == 0:
+            prof = prof.with_colour(dataclasses.replace(prof.colour, background=None))
+        if model == "mixture":
+            from balloon_cli.colour.fit import fit_colour
+            from balloon_cli.colour.frames import cell_samples
+
+            cells = cell_samples(frames, base, label=label)
+            prof = base.with_colour(fit_colour(cells.positive, model="mixture", components=2,
+                                               background=cells.background,
+                                               background_weight=bg).colour)
+        return prof
+    return make
+
+
+def rows_for(label: str, by_scene) -> list[tuple[str, str, object]]:
+    """(name, kind, profile or recipe) of every idea measured for `label`."""
+    out: list[tuple[str, str, object]] = []
+    if label == "green":
+        seed = P.load(PROFILES / "green-samples.toml")
+        out += [("the seed (legacy, fit of green_center.txt)", "fixed", legacy_profile(seed)),
+                ("green-samples.toml (the same fit, quirks fixed)", "fixed", seed),
+                ("  + highlight stage 85", "fixed", _with(seed, highlight_min=85))]
+    out += [
+        ("fit from labelled frames, no background", "LOSO", _fitted(label, bg=0, highlight=0)),
+        ("  + background weight 1 (fit's default)", "LOSO", _fitted(label, bg=1, highlight=0)),
+        ("  + background weight 2.5", "LOSO", _fitted(label, bg=2.5, highlight=0)),
+        ("  + highlight stage 85 = the recipe (shipped)", "LOSO",
+         lambda frames: recipe.make(frames, label)),
+        ("  recipe, highlight 90", "LOSO", _fitted(label, bg=2.5, highlight=90)),
+        ("  recipe, background weight 4", "LOSO", _fitted(label, bg=4, highlight=85)),
+        ("  recipe with a 2-component mixture", "LOSO",
+         _fitted(label, bg=2.5, highlight=85, model="mixture")),
     ]
-
-    def fit(tag: str, **kw) -> tuple[P.Profile, int]:
-        rep = fit_files(kw.pop("paths", []), output=str(tmp / f"{tag}.toml"), name="green",
-                        **kw)
-        col = rep.profile.require_colour()
-        return rep.profile, (len(col.components) if col.model == "mixture" else 1)
-
-    prof, k_bic = fit("mix", paths=[GREEN], model="mixture")
-    out.append((f"mixture K={k_bic} (BIC), green_center", prof))
-    for k in (2, 3):
-        if k != k_bic:
-            out.append((f"mixture K={k}, green_center",
-                        fit(f"mix{k}", paths=[GREEN], model="mixture", components=k)[0]))
-    frames = {"frames": FRAMES, "boxes": BOXES, "holdout_every": HOLDOUT_EVERY}
-    out.append(("gaussian + bg, tuning frames", fit("gbg", model="gaussian", **frames)[0]))
-    prof, k_bic = fit("mbg", model="mixture", **frames)
-    out.append((f"mixture K={k_bic} (BIC) + bg, tuning frames", prof))
-    if k_bic != 2:
-        out.append(("mixture K=2 + bg, tuning frames",
-                    fit("mbg2", model="mixture", components=2, **frames)[0]))
-    out.append(("tuned green-tuned.toml", P.load(PROFILES / "green-tuned.toml")))
     return out
 
 
-def split_frames() -> tuple[list[LabelledFrame], list[LabelledFrame]]:
-    """(tuning frames, held-out frames) of the labelled real frames."""
+class _Counter:
+    """Counts the pixels the highlight stage reads (wraps the detector's box_l_max)."""
+
+    def __init__(self) -> None:
+        self.pixels = 0
+        self._real = detector_module.box_l_max
+
+    def __enter__(self):
+        def counted(frame, box, board="nicla"):
+            self.pixels += int(box[2]) * int(box[3])
+            return self._real(frame, box, board)
+        detector_module.box_l_max = counted
+        return self
+
+    def __exit__(self, *exc) -> None:
+        detector_module.box_l_max = self._real
+
+
+def measure(label: str) -> list[Row]:
     table = load_boxes(BOXES)
-    train_n, held_n = split_names(table.names(), HOLDOUT_EVERY)
     frames = load_frames(FRAMES, table)
-    return ([f for f in frames if f.name in set(train_n)],
-            [f for f in frames if f.name in set(held_n)])
-
-
-def compute() -> list[Row]:
-    train, held = split_frames()
+    by_scene = group(frames, {k: s for s, ks in scenes(table).items() for k in ks})
+    steps = 3 * len(frames)
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        models = build_models(Path(tmp))
-    for name, prof in models:
-        counts = op_counts(params_from_profile(prof))
-        rows.append(Row(name, score_stills(held, prof),
-                        score_stills(train, prof), counts.worst_ratio, counts.fail,
-                        counts.pass_max))
+    for name, kind, what in rows_for(label, by_scene):
+        with _Counter() as counter:
+            if kind == "fixed":
+                report = fixed(by_scene, what, name=name, label=label)
+                prof = what
+            else:
+                report = leave_one_scene_out(by_scene, what, name=name, label=label)
+                prof = what(frames)
+        ops = op_counts(params_from_profile(prof)).worst_ratio
+        rows.append(Row(report, kind, ops, (GRID_PIXELS * steps + counter.pixels)
+                        / (GRID_PIXELS * steps)))
     return rows
 
 
 def markdown(rows: list[Row]) -> str:
-    n_h, n_t = rows[0].held.frames, rows[0].train.frames
-    lines = [f"| model | held-out hits / {n_h} | held-out false locks | held-out misses | "
-             f"held-out AUC | tuning hits / {n_t} | tuning false locks | ops x (fail/pass) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    names = [s.scene for s in rows[0].report.scenes]
+    head = " | ".join(f"{n} (of {rows[0].report.scene(n).targets})" for n in names)
+    lines = [f"| idea | how | {head} | all scenes | hit rate | ops x | stats x |",
+             "|---|---|" + "---:|" * (len(names) + 4)]
     for r in rows:
-        lines.append(f"| {r.name} | {r.held.hits} | {r.held.false_locks} | {r.held.misses} | "
-                     f"{r.held.auc:.3f} | {r.train.hits} | {r.train.false_locks} | "
-                     f"{r.ops_ratio:.2f} ({r.fail_ops}/{r.pass_ops}) |")
+        cells = " | ".join(f"{s.held.hits} / {s.held.false_locks} / {s.held.misses}"
+                           for s in r.report.scenes)
+        rep = r.report
+        lines.append(f"| {rep.name} | {r.kind} | {cells} | {rep.hits} / {rep.false_locks} / "
+                     f"{rep.misses} | {rep.hit_rate:.1%} | {r.ops_ratio:.2f} | "
+                     f"{r.stats_ratio:.3f} |")
     return "\n".join(lines)
 
 
-def main() -> bool:
-    if not (FRAMES.is_dir() and GREEN.is_file()):
-        print(f"   skipped: {SHARED} (real Nicla frames and samples) is not beside this "
-              f"checkout")
+def main(labels: tuple[str, ...] = ("green", "purple")) -> bool:
+    if not FRAMES.is_dir():
+        print(f"   skipped: {SHARED} (real Nicla frames) is not beside this checkout")
         return True
-    start = time.perf_counter()
-    rows = compute()
-    print(markdown(rows))
-    ok = all(r.ops_ratio <= TARGET_RATIO for r in rows)
-    print(f"   held-out: {rows[0].held.frames} frames (every {HOLDOUT_EVERY}rd labelled frame); "
-          f"tuning: {rows[0].train.frames}; {time.perf_counter() - start:.1f} s")
-    print(f"   target: every model's worst case <= {TARGET_RATIO}x the gaussian's per-cell "
-          f"operations: {'met' if ok else 'MISSED'}")
+    ok = True
+    for label in labels:
+        start = time.perf_counter()
+        rows = measure(label)
+        print(f"   {label}: hits / false locks / misses of the scene left out")
+        print(markdown(rows))
+        shipped = next(r for r in rows if "shipped" in r.report.name)
+        cost = max(shipped.ops_ratio, shipped.stats_ratio)
+        ok &= cost <= TARGET_RATIO
+        print(f"   shipped {label}: camera cost <= {cost:.2f}x the seed's per frame (target "
+              f"<= {TARGET_RATIO}x: {'met' if cost <= TARGET_RATIO else 'MISSED'}); "
+              f"{time.perf_counter() - start:.1f} s\n")
     return ok
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main() else 1)
+    sys.exit(0 if main(tuple(sys.argv[1:]) or ("green", "purple")) else 1)

@@ -145,7 +145,7 @@ def test_compiled_decisions_equal_the_py_files(legacy):
 
 @needs_native
 def test_compiled_decisions_equal_with_a_background_model():
-    profile = profiles.load(ROOT / "profiles" / "green-tuned.toml")
+    profile = profiles.load(ROOT / "profiles" / "green.toml")
     assert "components" in Detector(profile).params  # the models loop, not the plain one
     frames = [disc_frame(i, (240, 160)) for i in range(30)]
     _same(_run(profile, frames, True), _run(profile, frames, False))

@@ -33,6 +33,9 @@ MODES_MIN_SHARE = 0.05
 #: A/B units: two balloon colours differ by tens of units; lit and shaded foil of one
 #: balloon, and the integer steps of the camera's means, by a few.
 MODES_MIN_GAP = 8.0
+#: Below this many samples the cluster test is not run (a few frames' cells say too little
+#: about their spread; the ``few`` warning speaks for them).
+MODES_MIN_SAMPLES = 50
 #: The same radius as ``balloon sample``'s live check (firmware.sample.NEUTRAL_RADIUS).
 NEUTRAL_RADIUS = 8.0
 MIN_SAMPLES = 200
@@ -162,7 +165,8 @@ def check_fit(ab: NDArray[np.floating], params: dict[str, Any], *,
             "grey floors would be detected as the balloon; sample again with the balloon filling the "
             "sampled block (balloon sample --side ...), or fit a background "
             "(--background wall.csv)"))
-    modes = two_modes(ab)
+    n = int(np.asarray(ab).reshape(-1, 2).shape[0])
+    modes = two_modes(ab) if n >= MODES_MIN_SAMPLES else None
     if modes is not None and modes.separated:
         (a0, b0), (a1, b1) = modes.centres
         out.append(FitWarning(
@@ -170,7 +174,6 @@ def check_fit(ab: NDArray[np.floating], params: dict[str, Any], *,
             f"a={a0:.0f} b={b0:.0f}, {modes.shares[1]:.0%} around a={a1:.0f} b={b1:.0f}); "
             f"one Gaussian covers both and everything between: fit each colour from its "
             f"own samples, or use --model mixture"))
-    n = int(np.asarray(ab).reshape(-1, 2).shape[0])
     if n < MIN_SAMPLES or (frames is not None and frames < MIN_FRAMES):
         seen = f"{n} samples" + (f" from {frames} frames" if frames is not None else "")
         out.append(FitWarning(

@@ -252,6 +252,35 @@ def fit_colour(ab: NDArray[np.floating], *, epsilon: float | None = None, robust
     return Fitted(colour, fit, mixture)
 
 
+def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
+                        label: str = "green", epsilon: float | None = None,
+                        background_weight: float = DEFAULT_BACKGROUND_WEIGHT,
+                        background_components: int | None = 1, seed: int = 0,
+                        sources: Sequence[profiles.Source] = ()) -> profiles.Profile:
+    """`base` with the colour model fitted from labelled frames, as ``balloon fit --frames
+    DIR --boxes FILE`` fits it (cells inside `label` boxes are the colour, cells touching
+    none its background; `base`'s grid and frame size), without reading or writing files.
+
+    Args:
+        frames: :class:`balloon_cli.truth.boxes.LabelledFrame` objects.
+        sources: recorded as the colour's and the background's sources (the boxes file).
+
+    Raises:
+        FitError: too few cells inside `label` boxes.
+    """
+    from balloon_cli.colour.frames import cell_samples
+
+    cells = cell_samples(frames, base, label=label)
+    if cells.positive.shape[0] < 3:
+        raise FitError(f"the {len(frames)} frames have {cells.positive.shape[0]} grid cells "
+                       f"inside {label!r} boxes: too few to fit")
+    fitted = fit_colour(cells.positive, epsilon=epsilon, background=cells.background,
+                        background_weight=background_weight,
+                        background_components=background_components, seed=seed,
+                        sources=sources, background_sources=sources)
+    return base.with_colour(fitted.colour)
+
+
 def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = None,
               name: str | None = None, epsilon: float | None = None, robust: bool = False,
               plot: str | os.PathLike[str] | None = None, model: str = "gaussian",

@@ -40,9 +40,9 @@ SCENES = ("clean", "occlusion", "crossing", "white-wall")
 FRAMES = 150
 #: Allowed worsening by metric kind (absolute).
 TOLERANCE: Mapping[str, float] = {"rate": 0.02, "px": 2.0, "frames": 2.0, "count": 1.0}
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 DEFAULT_PATH = REPO / "tests" / "data" / "baseline.json"
-DEFAULT_PROFILE = REPO / "profiles" / "green.toml"
+DEFAULT_PROFILE = REPO / "profiles" / "green-samples.toml"
 RUNS = ("default", "legacy")
 
 
@@ -53,7 +53,9 @@ def compute(profile: profiles.Profile | str | os.PathLike[str] = DEFAULT_PROFILE
     """Score the suite.
 
     Args:
-        profile: the profile (default ``profiles/green.toml``).
+        profile: the profile (default ``profiles/green-samples.toml``, the seed's fit: its
+            colour model holds the synthetic foil; the recommended green.toml is fitted to
+            the real Nicla frames).
         workdir: where to render the clips (a temporary directory when None).
         scenes, frames: which scenes, how long.
         legacy: also score :func:`~balloon_cli.scoring.eval.legacy_profile` of it.

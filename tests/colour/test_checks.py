@@ -44,7 +44,8 @@ def files(tmp_path_factory):
             assert r.exit_code == 0, r.output
             out[f"{colour}_{side}"] = (path, r)
     few = d / "few.csv"
-    few.write_text("\n".join(path.read_text().splitlines()[:1 + 9 * 3]) + "\n")  # 3 frames
+    green = out["green_center"][0].read_text().splitlines()
+    few.write_text("\n".join(green[:1 + 9 * 3]) + "\n")  # its first 3 frames
     out["few"] = (few, None)
     return out
 

@@ -15,7 +15,7 @@ from balloon_cli.pipeline import Detector
 from balloon_cli.video import open_source
 
 GREY_BGR = (128, 128, 128)
-GREEN_BGR = (60, 170, 40)  # inside profiles/green.toml's colour model, as the Nicla sees it
+GREEN_BGR = (60, 170, 40)  # inside profiles/green-samples.toml's model, as the Nicla sees it
 #: The GC2145 registers at which the emulated sensor leaves the frames unchanged.
 IDENTITY_GAINS = profiles.Gains(exposure=0x04E2, global_gain=0x55, pre_gain=64, post_gain=64,
                                 r_gain=64, g_gain=64, b_gain=64, saturation=64,
@@ -24,9 +24,10 @@ IDENTITY_GAINS = profiles.Gains(exposure=0x04E2, global_gain=0x55, pre_gain=64, 
 
 def green(*, legacy: bool = False, gains: profiles.Gains | None = None,
           name: str | None = None) -> profiles.Profile:
-    """profiles/green.toml, optionally legacy, with gains or renamed."""
-    p = profiles.load_named("green")
-    info = dataclasses.replace(p.profile, legacy=legacy, name=name or p.profile.name)
+    """profiles/green-samples.toml (the seed's fit, no highlight stage: the synthetic discs
+    here have no highlight) named "green", optionally legacy, with gains or renamed."""
+    p = profiles.load_named("green-samples")
+    info = dataclasses.replace(p.profile, legacy=legacy, name=name or "green")
     p = dataclasses.replace(p, profile=info)
     return p.with_gains(gains) if gains is not None else p
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from balloon_cli import profile as profiles
 from balloon_cli.device import DeviceError, open_transport
 from balloon_cli.device.emulator import registry
 from balloon_cli.device.emulator.fs import DEFAULT_MAIN_PY
@@ -206,14 +207,17 @@ def test_drive_without_a_camera_port_asks_for_a_manual_reset(tmp_path: Path, mon
 # -- the CLI -------------------------------------------------------------------------------
 def test_cli_flash_over_the_emulator(cli, disc_mp4):
     url, uid = new_board(disc_mp4)
-    r = cli("flash", "--profile", "green", "--port", url)
+    # the seed's fit: its model holds the synthetic disc (the recommended green.toml is
+    # fitted to real frames)
+    r = cli("flash", "--profile", "green-samples", "--port", url)
     assert r.exit_code == 0, r.stderr
     lines = r.stdout.splitlines()
-    size = len(render_main(green()).encode())
+    size = len(render_main(profiles.load_named("green-samples")).encode())
     assert lines[0].startswith(f"main.py → /flash/main.py ({size} bytes, sha256 ")
     assert lines[0].endswith("; previous kept as /flash/main.py.bak)")
     assert lines[1].startswith("detector running: 3 frames received, tracking at (")
-    r = cli("flash", "--profile", "green", "--port", f"emu://nicla?serial={uid}", "--json")
+    r = cli("flash", "--profile", "green-samples", "--port", f"emu://nicla?serial={uid}",
+            "--json")
     data = json.loads(r.stdout)
     assert data["uploaded"] is False and data["reset"] is True and len(data["frames"]) == 3
 

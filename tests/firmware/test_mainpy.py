@@ -17,8 +17,10 @@ from balloon_cli.pipeline import params_from_profile, portable_source
 from .clips import IDENTITY_GAINS, green
 from .conftest import GOLDEN
 
-#: golden file -> the profile it pins
-GOLDENS = {"green_main.py": lambda: green()}
+#: golden file -> the profile it pins: the recommended profiles/green.toml (background model
+#: and highlight stage) and the seed's plain fit
+GOLDENS = {"green_main.py": lambda: profiles.load_named("green"),
+           "green_samples_main.py": lambda: green()}
 
 
 def _normalise(source: str) -> str:

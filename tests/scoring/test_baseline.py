@@ -1,5 +1,5 @@
 """The tracking-quality gate: the synth suite's scores must not get worse than
-tests/data/baseline.json (profiles/green.toml, default and legacy).
+tests/data/baseline.json (profiles/green-samples.toml, default and legacy).
 
 To accept new numbers on purpose (review the diff of the JSON):
 
@@ -25,7 +25,7 @@ HOW = ("if the change is intended, update the baseline: "
 
 
 def test_suite_scores_are_not_worse_than_the_baseline(tmp_path):
-    current = baseline.compute(REPO / "profiles" / "green.toml", tmp_path)
+    current = baseline.compute(REPO / "profiles" / "green-samples.toml", tmp_path)
     if os.environ.get("BALLOON_UPDATE_BASELINE") == "1":
         baseline.dump(current, BASELINE)
         pytest.skip(f"wrote {BASELINE}")

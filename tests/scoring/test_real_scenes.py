@@ -1,0 +1,69 @@
+"""The recipe that ships, left one scene out on the 92 labelled real Nicla frames.
+
+Issue 13's bar: over the three held-out scenes together at least 90 % of the frames with a
+green balloon hit and no false lock, and in every scene at least the seed's hits and at most
+its false locks. The numbers are pinned so that a change that moves them is seen (README,
+"Results on real Nicla Vision frames"). Skipped without ../shared/data.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from balloon_cli import profile as P
+from balloon_cli.scoring import recipe
+from balloon_cli.scoring.eval import legacy_profile
+from balloon_cli.scoring.scenes import fixed, group, leave_one_scene_out
+from balloon_cli.truth.boxes import load_boxes, load_frames, scenes
+
+pytestmark = pytest.mark.shared_data
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def data(shared_data):
+    table = load_boxes(REPO / "tests" / "data" / "nicla_boxes.csv")
+    frames = load_frames(shared_data / "nicla_frames", table)
+    return table, frames, group(frames, {k: s for s, ks in scenes(table).items() for k in ks})
+
+
+def _hfm(report):
+    return {s.scene: (s.held.hits, s.held.false_locks, s.held.misses) for s in report.scenes}
+
+
+def test_the_recipe_beats_the_seed_on_every_scene_it_was_not_made_from(data):
+    _, _, by_scene = data
+    seed = fixed(by_scene, legacy_profile(P.load(REPO / "profiles" / "green-samples.toml")))
+    made = leave_one_scene_out(by_scene, lambda frames: recipe.make(frames, "green"))
+    assert _hfm(seed) == {"0001-0035": (31, 1, 3), "0071-0088": (12, 2, 4),
+                          "0121-0165": (26, 1, 11)}
+    assert _hfm(made) == {"0001-0035": (35, 0, 0), "0071-0088": (18, 0, 0),
+                          "0121-0165": (36, 0, 1)}
+    assert made.targets == 90 and made.hit_rate >= 0.9 and made.false_locks == 0
+    for ours, theirs in zip(made.scenes, seed.scenes):
+        assert ours.held.hits >= theirs.held.hits
+        assert ours.held.false_locks <= theirs.held.false_locks
+
+
+def test_purple_made_the_same_way(data):
+    _, _, by_scene = data
+    made = leave_one_scene_out(by_scene, lambda frames: recipe.make(frames, "purple"),
+                               label="purple")
+    # no target was set for purple: pinned as measured (README), far from green's
+    assert _hfm(made) == {"0001-0035": (6, 10, 7), "0071-0088": (0, 6, 0),
+                          "0121-0165": (24, 4, 9)}
+    assert made.targets == 51
+
+
+@pytest.mark.parametrize("name,label", sorted(recipe.SHIPPED.items()))
+def test_the_shipped_profiles_are_what_the_recipe_makes(data, name, label):
+    table, frames, _ = data
+    text = recipe.render(label, name, frames,
+                         [P.Source(file="nicla_boxes.csv", sha256=table.sha256)])
+    path = REPO / "profiles" / f"{name}.toml"
+    assert P.loads(text) == P.load(path)
+    assert path.read_text(encoding="utf-8") == text, \
+        "remake it: python -m balloon_cli.scoring.recipe --write"
+    assert P.load(path).detector.highlight_min == recipe.HIGHLIGHT_MIN
