@@ -104,6 +104,28 @@ def _render(report: EvalReport) -> None:
     _console.out.print(table)
 
 
+def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
+            as_json: bool) -> None:
+    from balloon_cli.scoring.scenes import score_boxes
+
+    report = score_boxes(video, boxes, profile, label=label, scene_gap=scene_gap)
+    if as_json:
+        _console.out.print_json(json.dumps(report.to_dict()))
+        return
+    t = Table(title=f"balloon eval (profile {report.name}): '{label}' stills by scene "
+                    f"(reset, 3 steps each; hit = chosen blob centred in a {label} box)",
+              title_justify="left")
+    for col in ("scene", "frames", f"with {label}", "hits", "false locks", "misses"):
+        t.add_column(col, justify="left" if col == "scene" else "right")
+    for s in report.scenes:
+        t.add_row(s.scene, str(s.held.frames), str(s.targets), str(s.held.hits),
+                  str(s.held.false_locks), str(s.held.misses))
+    t.add_row("all scenes", str(report.frames), str(report.targets), str(report.hits),
+              str(report.false_locks), str(report.misses), style="bold")
+    _console.out.print(t)
+    _console.out.print(f"hit rate {report.hit_rate:.1%} of the frames with a {label} balloon")
+
+
 def _usage(message: str) -> typer.Exit:
     _console.error(message)
     return typer.Exit(EXIT_USAGE)
@@ -144,7 +166,12 @@ def eval_(
     stride: int = typer.Option(1, "--stride", help="Take every N-th frame."),
     truth: Path = typer.Option(None, "--truth", help="Ground truth to score against: "
                                "MOTChallenge gt.txt, CSV frame,x,y,w,h[,visible] "
-                               "(balloon synth's), or CVAT XML 1.1."),
+                               "(balloon synth's), CVAT XML 1.1, or a boxes CSV "
+                               "file,label,x,y,w,h of still frames (scored per scene)."),
+    label: str = typer.Option("green", "--label", help="With a boxes CSV: the target label."),
+    scene_gap: int = typer.Option(10, "--scene-gap", min=1, help="With a boxes CSV and no "
+                                  "scene column: a frame-number jump larger than this starts "
+                                  "a new scene."),
     truth_id: int = typer.Option(None, "--truth-id", help="The target's id in a "
                                  "MOTChallenge file (or CVAT track id)."),
     truth_label: str = typer.Option(None, "--truth-label", help="The target's label in a "
@@ -176,6 +203,16 @@ def eval_(
                         ("--truth-id", truth_id), ("--truth-label", truth_label)):
         if value is not None and value != {} and truth is None:
             raise _usage(f"{flag} needs --truth FILE")
+    from balloon_cli.truth.boxes import is_boxes_file
+
+    if truth is not None and is_boxes_file(truth):
+        for flag, value in (("--csv", csv_path), ("--out", out), ("--plot", plot),
+                            ("--fail-under", limits or None), ("--compare", compare),
+                            ("--truth-id", truth_id), ("--truth-label", truth_label)):
+            if value is not None:
+                raise _usage(f"{flag} does not apply to still frames scored with a boxes CSV")
+        _stills(video, truth, profile, label, scene_gap, as_json)
+        return
     kwargs = dict(start=start, end=end, stride=stride, csv_path=csv_path, out_path=out)
     if truth is not None:
         kwargs.update(truth=truth, truth_id=truth_id, truth_label=truth_label,

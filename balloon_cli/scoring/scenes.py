@@ -14,13 +14,14 @@ Scenes come from :func:`balloon_cli.truth.boxes.scenes`.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from balloon_cli import profile as profiles
 from balloon_cli.scoring.stills import DEFAULT_REPEATS, StillScore, score_stills
-from balloon_cli.truth.boxes import DEFAULT_LABEL, LabelledFrame
+from balloon_cli.truth.boxes import DEFAULT_LABEL, DEFAULT_SCENE_GAP, LabelledFrame
 
 #: A recipe: the frames of the scenes it may use -> a profile.
 Recipe = Callable[[Sequence[LabelledFrame]], profiles.Profile]
@@ -140,4 +141,24 @@ def fixed(by_scene: Mapping[str, Sequence[LabelledFrame]], profile: profiles.Pro
         for scene, frames in by_scene.items()))
 
 
-__all__ = ["Recipe", "SceneReport", "SceneScore", "fixed", "group", "leave_one_scene_out"]
+def score_boxes(source: str | os.PathLike[str], boxes: str | os.PathLike[str],
+                profile: profiles.Profile | str | os.PathLike[str], *,
+                label: str = DEFAULT_LABEL, scene_gap: int = DEFAULT_SCENE_GAP,
+                repeats: int = DEFAULT_REPEATS) -> SceneReport:
+    """``balloon eval FRAMES --truth boxes.csv``: `profile` on every labelled still of
+    `source`, with the still rule, per scene (:func:`balloon_cli.truth.boxes.scenes`).
+
+    Raises:
+        TruthError, VideoError, ProfileError.
+    """
+    from balloon_cli.truth.boxes import load_boxes, load_frames, scenes
+
+    prof = profile if isinstance(profile, profiles.Profile) else profiles.load_named(profile)
+    table = load_boxes(boxes)
+    frames = load_frames(source, table)
+    scene_of = {k: s for s, keys in scenes(table, scene_gap).items() for k in keys}
+    return fixed(group(frames, scene_of), prof, label=label, repeats=repeats)
+
+
+__all__ = ["Recipe", "SceneReport", "SceneScore", "fixed", "group", "leave_one_scene_out",
+           "score_boxes"]

@@ -142,3 +142,36 @@ def test_frame_too_small_for_the_grid(cli, tmp_path):
 def test_bad_stride(cli, clip):
     r = cli("eval", clip, "--profile", "disc", "--stride", "0")
     assert _error_line(r) == "balloon: error: --stride must be >= 1, got 0"
+
+
+def test_eval_scores_labelled_stills_per_scene(cli, stills, tmp_path):
+    frames, boxes = stills
+    lines = boxes.read_text().splitlines()
+    # image_0001..0006 as frames 1-3 and 40-42: two scenes by the frame-number gap
+    renamed = tmp_path / "two"
+    renamed.mkdir()
+    rows = [lines[0]]
+    for k, line in enumerate(lines[1:]):
+        n = k + 1 if k < 3 else 37 + k
+        (renamed / f"image_{n:04d}.png").write_bytes((frames / f"image_{k + 1:04d}.png")
+                                                     .read_bytes())
+        rows.append(line.replace(f"image_{k + 1:04d}.png", f"image_{n:04d}.png"))
+    truth = tmp_path / "two.csv"
+    truth.write_text("\n".join(rows) + "\n")
+    good = profiles.Profile.new("good").with_colour(
+        profiles.Colour(mean=(-70.0, 49.0), covariance=((30.0, 0.0), (0.0, 30.0))))
+    profiles.dump(good, tmp_path / "good.toml")
+    r = cli("eval", renamed, "--profile", tmp_path / "good.toml", "--truth", truth, "--json")
+    assert r.exit_code == 0, r.stderr
+    got = json.loads(r.stdout)
+    assert [s["scene"] for s in got["scenes"]] == ["0001-0003", "0040-0042"]
+    assert got["pooled"] == {"frames": 6, "targets": 6, "hits": 6, "false_locks": 0,
+                             "misses": 0, "hit_rate": 1.0}
+    r = cli("eval", renamed, "--profile", tmp_path / "good.toml", "--truth", truth)
+    assert r.exit_code == 0 and "all scenes" in r.stdout and "hit rate 100.0%" in r.stdout
+    r = cli("eval", renamed, "--profile", tmp_path / "good.toml", "--truth", truth, "--scene-gap",
+            "100", "--json")
+    assert [s["scene"] for s in json.loads(r.stdout)["scenes"]] == ["0001-0042"]
+    r = cli("eval", renamed, "--profile", tmp_path / "good.toml", "--truth", truth, "--out",
+            tmp_path / "a.mp4")
+    assert r.exit_code == 2 and "--out does not apply to still frames" in r.stderr
