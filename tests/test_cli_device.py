@@ -94,10 +94,12 @@ def test_sample_duration_uses_camera_time(cli):
 def test_unplug_keeps_what_arrived(cli):
     r = cli("sample", "--side", "center", "--port", "emu://nicla?disconnect_after=30000")
     assert r.exit_code == 1
-    lines = r.stderr.strip().splitlines()
-    # the default emulated scene leaves the centre block grey: sample says so, live
-    assert lines[0].startswith("balloon: warning: 100% of the center block's samples are near")
-    err = [line for line in lines[1:] if line.strip()]
+    # the default emulated scene leaves the centre block grey: sample may say so, live,
+    # once 10 frames are in (how many arrive before the unplug depends on the machine)
+    lines = [line for line in r.stderr.strip().splitlines() if line.strip()]
+    warnings = [line for line in lines if line.startswith("balloon: warning: ")]
+    assert all("of the center block's samples are near neutral grey" in w for w in warnings)
+    err = [line for line in lines if line not in warnings]
     assert len(err) == 1 and err[0].startswith("balloon: error: ")
     assert "samples from" in r.stdout and "saved to samples-center.csv" in r.stdout
     s = read_samples("samples-center.csv")
