@@ -185,6 +185,8 @@ def eval_(
                                          f"(repeatable; {', '.join(FAIL_UNDER_METRICS)})."),
     compare: str = typer.Option(None, "--compare", metavar="legacy",
                                 help="Run the clip again with legacy = true and show both."),
+    float32: bool = typer.Option(False, "--float32", help="Decide in single precision, as "
+                                 "the Nicla's MicroPython does (slower)."),
 ) -> None:
     """Run the camera's detector offline, frame by frame, and summarise the track.
 
@@ -213,7 +215,8 @@ def eval_(
                 raise _usage(f"{flag} does not apply to still frames scored with a boxes CSV")
         _stills(video, truth, profile, label, scene_gap, as_json)
         return
-    kwargs = dict(start=start, end=end, stride=stride, csv_path=csv_path, out_path=out)
+    kwargs = dict(start=start, end=end, stride=stride, csv_path=csv_path, out_path=out,
+                  float32=float32)
     if truth is not None:
         kwargs.update(truth=truth, truth_id=truth_id, truth_label=truth_label,
                       margin_px=margin, plot_dir=plot)

@@ -227,7 +227,9 @@ def sim(
     summary = {"stopped": result.stopped, "snapshots": result.snapshots,
                "camera_ms": result.camera_ms, "seconds": result.seconds, "fps": result.fps,
                "first_source_frame": result.source_frames[0] if result.source_frames else None,
-               "video_frames": result.video_frames}
+               "video_frames": result.video_frames,
+               "lines": [{"text": line.text, "source_frame": line.source_frame,
+                          "snapshots": line.snapshots} for line in result.lines]}
     if as_json:
         _console.err.print_json(json.dumps(summary))
     else:

@@ -31,6 +31,17 @@ class SimError(BalloonError):
 
 
 @dataclass(frozen=True)
+class SimLine:
+    """One line the script printed, and what the camera was looking at then: the video frame
+    index of the latest snapshot (None before the first) and how many snapshots it had
+    taken, so a script's output can be lined up with ``balloon eval``'s frames."""
+
+    text: str
+    source_frame: int | None
+    snapshots: int
+
+
+@dataclass(frozen=True)
 class SimResult:
     """What one simulated run did.
 
@@ -46,6 +57,7 @@ class SimResult:
         traceback: the MicroPython-style traceback when ``stopped == "exception"``.
         camera_ms: virtual time the run took on the camera, in milliseconds.
         seconds: wall time of the run.
+        lines: every complete line printed, with the source frame it was printed at.
     """
 
     stopped: str
@@ -56,6 +68,7 @@ class SimResult:
     traceback: str
     camera_ms: float
     seconds: float
+    lines: tuple[SimLine, ...] = ()
 
     @property
     def fps(self) -> float:
@@ -98,7 +111,20 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
         """Unwinds the script at the frame limit (a BaseException the sandbox passes on)."""
 
     chunks: list[str] = []
-    emit = on_output or chunks.append
+    emit_text = on_output or chunks.append
+    lines: list[SimLine] = []
+    partial: list[str] = []
+    shown: list[int] = []
+
+    def emit(text: str) -> None:
+        emit_text(text)
+        *done, rest = text.split("\n")
+        for piece in done:
+            lines.append(SimLine("".join(partial) + piece, shown[-1] if shown else None,
+                                 len(shown)))
+            partial.clear()
+        if rest:
+            partial.append(rest)
 
     class SimBoard(Emulator):
         """A board with no USB link: prints go to the callback, input() gets EOF."""
@@ -121,7 +147,6 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
     hardware = Hardware(board)
     board.hardware = firmware.hardware = hardware
     camera = hardware.camera
-    shown: list[int] = []
 
     def snapshot():
         if frames is not None and len(shown) >= frames:
@@ -164,7 +189,7 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
     length = getattr(camera.frames, "_length", None)
     return SimResult(stopped=stopped, snapshots=len(shown), source_frames=tuple(shown),
                      video_frames=length, output="".join(chunks), traceback=traceback,
-                     camera_ms=float(hardware.clock.ms), seconds=seconds)
+                     camera_ms=float(hardware.clock.ms), seconds=seconds, lines=tuple(lines))
 
 
 def sim(script: str | os.PathLike[str] | None, video: str | os.PathLike[str], *,

@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 
 from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, box_l_max, sensor_frame
 from balloon_cli.pipeline.decisions import portable_modules
+from balloon_cli.pipeline.float32 import float32_modules, to_float32, to_float64
 from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.kalman import KalmanState
 from balloon_cli.pipeline.result import ChosenBlob, FrameResult, build
@@ -38,6 +39,8 @@ class Detector:
         board: LAB variant (``"nicla"``, the Nicla Vision's float path).
         compiled: run the compiled build of the portable decisions (None = when it is
             available, the default; False = the ``.py`` files; results are identical).
+        float32: decide in single precision, as the Nicla's MicroPython does
+            (:mod:`balloon_cli.pipeline.float32`; pure Python, several times slower).
 
     Example:
         >>> det = Detector(profile)                       # doctest: +SKIP
@@ -47,16 +50,22 @@ class Detector:
     """
 
     def __init__(self, profile: Profile, *, board: str = "nicla",
-                 compiled: bool | None = None) -> None:
+                 compiled: bool | None = None, float32: bool = False) -> None:
         self.profile = profile
         self._compiled = compiled
-        self._mods = portable_modules(compiled)
+        self.float32 = bool(float32)
+        self._mods = self._decisions()
         self.params: dict[str, Any] = params_from_profile(profile)
+        # What the decisions read: the same numbers, as float32 on the float32 path.
+        self._dparams = to_float32(self.params) if self.float32 else self.params
         self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
         self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board)
         self._blobs = MaskBlobs(self.params)
         self._board = board
         self.reset()
+
+    def _decisions(self) -> Any:
+        return float32_modules() if self.float32 else portable_modules(self._compiled)
 
     @property
     def compiled(self) -> bool:
@@ -73,12 +82,18 @@ class Detector:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._mods = portable_modules(self._compiled)
+        self._mods = self._decisions()
+
+    def _confidence_rows(self) -> tuple[tuple[float, ...], ...]:
+        if self.float32:
+            return tuple(tuple(to_float64(v) for v in row) for row in self.confidence)
+        return tuple(map(tuple, self.confidence))
 
     def reset(self) -> None:
         """Forget the confidence grid and the track (as after a camera restart)."""
-        self.confidence: list[list[float]] = self._mods.confidence.new_confidence_grid(self.params)
-        self.state: KalmanState = self._mods.kalman.kf_new(self.params)
+        self.confidence: list[list[float]] = self._mods.confidence.new_confidence_grid(
+            self._dparams)
+        self.state: KalmanState = self._mods.kalman.kf_new(self._dparams)
         self._next_index = 0
 
     def measure(self, frame: NDArray[Any]) -> Measured:
@@ -113,7 +128,6 @@ class Detector:
         Raises:
             VideoError: for a frame of unusable shape or dtype.
         """
-        p = self.params
         if index is None:
             index = self._next_index
         self._next_index = index + 1
@@ -122,8 +136,13 @@ class Detector:
                 raise ValueError("step() needs a frame or its measure()")
             measured = self.measure(frame)
         means, resized, sensor = measured
-        filled = self._mods.confidence.update_confidence(self.confidence, means, p)
+        d = self._dparams
+        if self.float32:  # the camera's means are ints; its blob shape measures float32
+            means = [[(int(a), int(b)) for a, b in row] for row in means]
+        filled = self._mods.confidence.update_confidence(self.confidence, means, d)
         blobs, tuples = self._blobs.blobs_and_tuples(filled)
+        if self.float32:
+            tuples = to_float32(tuples)
         highlight = None
         if sensor is not None:
             board = self._board
@@ -131,7 +150,9 @@ class Detector:
             def highlight(blob: Sequence[int]) -> int:
                 return box_l_max(sensor, blob, board)
         self.state, (i, score, tx, ty, radius) = self._mods.frame.decide_frame(
-            self.confidence, self.state, tuples, p, highlight)
+            self.confidence, self.state, tuples, d, highlight)
+        if self.float32:
+            score, tx, ty, radius = (to_float64(v) for v in (score, tx, ty, radius))
         chosen = None
         if i >= 0:
             b = blobs[i]
@@ -139,5 +160,5 @@ class Detector:
                            pixels=b.pixels, score=float(score))
         return build(FrameResult, index=index, detected=chosen is not None, blob=chosen,
                      tracking=self.state.tracking, track_x=tx, track_y=ty, radius=radius,
-                     filled=tuple(filled), confidence_rows=tuple(map(tuple, self.confidence)),
+                     filled=tuple(filled), confidence_rows=self._confidence_rows(),
                      n_blobs=len(blobs), resized_from=resized)

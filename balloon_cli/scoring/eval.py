@@ -100,6 +100,7 @@ class EvalReport:
     compare: EvalReport | None = None
     plot_paths: tuple[str, ...] = ()
     compiled: bool = False
+    float32: bool = False
 
     @property
     def resized(self) -> bool:
@@ -117,7 +118,7 @@ class EvalReport:
             "lock_switches": self.lock_switches, "switch_distance": self.switch_distance,
             "jitter_median": self.jitter_median, "jitter_p95": self.jitter_p95,
             "seconds": self.seconds, "fps": self.fps, "compiled": self.compiled,
-            "csv": self.csv_path,
+            "float32": self.float32, "csv": self.csv_path,
             "out": self.out_path,
         }
         if self.truth is not None:
@@ -232,7 +233,8 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
              truth: truths.TruthTable | str | os.PathLike[str] | None = None,
              truth_id: int | None = None, truth_label: str | None = None,
              margin_px: float = metrics.DEFAULT_MARGIN_PX, compare_legacy: bool = False,
-             plot_dir: str | os.PathLike[str] | None = None) -> EvalReport:
+             plot_dir: str | os.PathLike[str] | None = None,
+             float32: bool = False) -> EvalReport:
     """Run the detector over every selected frame of `source`.
 
     Args:
@@ -256,6 +258,8 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
             it); progress then counts both runs.
         plot_dir: write :data:`PLOT_FILES` there (needs `truth`); both runs are drawn when
             comparing.
+        float32: decide in single precision as the camera's MicroPython does
+            (:mod:`balloon_cli.pipeline.float32`; pure Python, slower).
 
     Returns:
         The :class:`EvalReport`.
@@ -275,7 +279,8 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
     if not compare_legacy:
         report = _run(source, prof, table, start=start, end=end, stride=stride,
                       csv_path=csv_path, out_path=out_path, progress=progress,
-                      switch_distance=switch_distance, board=board, margin_px=margin_px)
+                      switch_distance=switch_distance, board=board, margin_px=margin_px,
+                      float32=float32)
         runs = {"default": report}
     else:
         def part(k: int) -> ProgressCallback | None:
@@ -286,10 +291,12 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
 
         first = _run(source, prof, table, start=start, end=end, stride=stride,
                      csv_path=csv_path, out_path=out_path, progress=part(0),
-                     switch_distance=switch_distance, board=board, margin_px=margin_px)
+                     switch_distance=switch_distance, board=board, margin_px=margin_px,
+                      float32=float32)
         second = _run(source, legacy_profile(prof), table, start=start, end=end, stride=stride,
                       csv_path=None, out_path=None, progress=part(1),
-                      switch_distance=switch_distance, board=board, margin_px=margin_px)
+                      switch_distance=switch_distance, board=board, margin_px=margin_px,
+                      float32=float32)
         report = dataclasses.replace(first, compare=second)
         runs = {"default": first, "legacy": second}
     if plot_dir is not None:
@@ -327,8 +334,8 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
          table: truths.TruthTable | None, *, start: int, end: int | None, stride: int,
          csv_path: str | os.PathLike[str] | None, out_path: str | os.PathLike[str] | None,
          progress: ProgressCallback | None, switch_distance: float | None, board: str,
-         margin_px: float) -> EvalReport:
-    detector = Detector(prof, board=board)
+         margin_px: float, float32: bool = False) -> EvalReport:
+    detector = Detector(prof, board=board, float32=float32)
     src = open_source(source, start=start, end=end, stride=stride)
     params = detector.params
     dist = float(switch_distance) if switch_distance is not None else 2.0 * params["near_radius"]
@@ -379,7 +386,7 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
         frames_tracking=summary.tracking, lock_switches=summary.switches,
         switch_distance=dist, jitter_median=median, jitter_p95=p95,
         seconds=seconds, fps=summary.frames / seconds if seconds > 0 else 0.0,
-        compiled=detector.compiled,
+        compiled=detector.compiled, float32=detector.float32,
         csv_path=str(Path(csv_path)) if csv_path is not None else None,
         out_path=str(Path(out_path)) if out_path is not None else None,
         scores=scores, truth=table, frames_unlabelled=unlabelled)

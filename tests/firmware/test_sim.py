@@ -138,3 +138,36 @@ def test_sim_speed_is_reported(disc_mp4):
     result = sim(None, disc_mp4, profile="green", frames=60, fps=10)
     assert result.fps > 5 and result.camera_ms == pytest.approx(6100.0)
     assert np.isfinite(result.seconds)
+
+
+def test_each_printed_line_says_which_frame_the_script_was_looking_at(cli, tmp_path, disc_mp4):
+    result = run_script(USER_SCRIPT.replace('print("mean"', 'print("a")\n    print("mean"'),
+                        disc_mp4, frames=4)
+    got = [(line.text.split()[0], line.source_frame, line.snapshots) for line in result.lines]
+    assert got == [("a", 2, 1), ("mean", 2, 1), ("a", 3, 2), ("mean", 3, 2), ("a", 4, 3),
+                   ("mean", 4, 3), ("a", 5, 4), ("mean", 5, 4)]
+    before = run_script("print('first')\nimport sensor\nsensor.reset()\n"
+                        "sensor.set_pixformat(sensor.RGB565)\n"
+                        "sensor.set_framesize(sensor.QQVGA)\nsensor.snapshot()\n"
+                        "print('x', end='')\nprint('y')\n", disc_mp4)
+    assert before.stopped == "ended", before.traceback
+    assert [(x.text, x.source_frame) for x in before.lines] == [("first", None), ("xy", 2)]
+    script = tmp_path / "s.py"
+    script.write_text(USER_SCRIPT, encoding="utf-8")
+    r = cli("sim", script, disc_mp4, "--frames", "3", "--json")
+    import json
+
+    data = json.loads(r.stderr)
+    assert [x["source_frame"] for x in data["lines"]] == [2, 3, 4]
+    assert data["lines"][0]["text"].startswith("mean ")
+
+
+def test_a_16_bit_register_address_writes_its_low_byte_as_the_firmware_does(disc_mp4):
+    """The seed's capture script calls sensor.__write_reg(0x3212, 0x13), an address meant for
+    another sensor: the Nicla's GC2145 path writes register 0x12 and ignores the result."""
+    script = ("import sensor\nsensor.reset()\nw = getattr(sensor, '__write_reg')\n"
+              "r = getattr(sensor, '__read_reg')\nw(0xFE, 0)\nprint(w(0x3212, 0x13))\n"
+              "print(r(0x12), r(0x3212))\n")
+    result = run_script(script, disc_mp4)
+    assert result.stopped == "ended", result.traceback
+    assert result.output.splitlines() == ["None", "19 19"]

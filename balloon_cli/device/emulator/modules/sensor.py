@@ -110,10 +110,13 @@ class _Driver:
         raise RuntimeError("Sensor control failed.")
 
     def write_reg(self, addr: int, value: int) -> None:
-        self.camera.chip.write(addr, value)
+        # The firmware's GC2145 path passes 8-bit address and data (uint8_t) to the I2C write
+        # and ignores its result: a 16-bit address such as the seed's 0x3212 (meant for
+        # another sensor) writes its low byte (0x12), as on the board.
+        self.camera.chip.write(int(addr) & 0xFF, int(value) & 0xFF)
 
     def read_reg(self, addr: int) -> int:
-        return self.camera.chip.read(addr)
+        return self.camera.chip.read(int(addr) & 0xFF)
 
     def width(self) -> int:
         return self.camera.framesize[0] if self.camera.framesize else 0
