@@ -121,6 +121,28 @@ def record(profile: Profile, frames: Iterable[np.ndarray]) -> Recording:
     return Recording(tuple(lines), tuple(bodies))
 
 
+def record_rois(frames: Iterable[np.ndarray], rois: Sequence[Sequence[int]],
+                resolution_wh: tuple[int, int], board: str = "nicla") -> Recording:
+    """Record the A/B means of fixed ROIs (a script's own cells, such as the sampler's 3 x 3
+    block) for each of `frames`, at `resolution_wh` (resized as eval resizes). The
+    recording has no per-frame lines of its own (``bodies`` is empty).
+    """
+    from balloon_cli.imlib.lab import rgb565_to_lab
+    from balloon_cli.imlib.stats import statistics
+    from balloon_cli.pipeline.measure import to_rgb565
+
+    lines = []
+    for frame in frames:
+        lab = rgb565_to_lab(to_rgb565(frame, resolution_wh)[0], board)
+        means = {}
+        for roi in rois:
+            st = statistics(lab, tuple(int(v) for v in roi))
+            means[f"{roi[0]},{roi[1]},{roi[2]},{roi[3]}"] = [st.a_mean, st.b_mean]
+        lines.append(json.dumps({"cell": [0, 0], "means": [], "blobs": {}, "lmax": {},
+                                 "rois": means}, separators=(",", ":")))
+    return Recording(tuple(lines), ())
+
+
 def camera_body(line: str) -> str:
     """A camera ``F,`` line without its check and with dt_ms blanked (the replay's clock is
     virtual), comparable with :attr:`Recording.bodies`."""
@@ -210,4 +232,5 @@ def replay(profile: Profile, frames: Sequence[np.ndarray], **kw: Any
 
 
 __all__ = ["Recording", "ReplayError", "ReplayResult", "camera_body", "compare",
-           "find_micropython", "record", "replay", "run", "same_value", "text_differences"]
+           "find_micropython", "record", "record_rois", "replay", "run", "same_value",
+           "text_differences"]

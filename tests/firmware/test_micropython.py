@@ -89,3 +89,35 @@ def test_same_value():
     assert replay.same_value("", "") and replay.same_value("F", "F")
     assert not replay.same_value("98.51088219063379", "98.51088219063378")
     assert not replay.same_value("1", "") and not replay.same_value("a", "b")
+
+
+@pytest.mark.parametrize("side", ["left", "center", "right"])
+def test_the_sampler_runs_under_micropython_and_its_lines_parse(scene_frames, side):
+    """sample.py.j2 as `balloon sample` renders it: every S line passes the host's check and
+    carries the recorded means of the side's 3x3 block, in the block's order."""
+    import ast
+
+    from balloon_cli.firmware.sample import GRID_COLS, GRID_ROWS, ROW, SIDES, parse_frame_line
+    from balloon_cli.firmware.sample import render_script as render_sampler
+
+    profile = profiles.load_named("green")
+    w, h = profile.camera.resolution_wh
+    cw, ch = w // GRID_COLS, h // GRID_ROWS
+    rois = [((SIDES[side] + dc) * cw, (ROW + dr) * ch, cw, ch)
+            for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
+    frames = scene_frames["clean"][:12]
+    rec = replay.record_rois(frames, rois, (w, h))
+    res = replay.run(render_sampler(profile, side, frames=10), rec)
+    lines = res.output.splitlines()
+    header = next(x for x in lines if x.startswith("BALLOON-SAMPLE "))
+    assert ast.literal_eval(header.split(" ", 1)[1]) == {
+        "width": w, "height": h, "cell": [cw, ch], "row": ROW, "col": SIDES[side]}
+    samples = [parse_frame_line(x) for x in lines if x.startswith("S,")]
+    assert len(samples) == 10 and all(s is not None for s in samples)
+    assert [s.frame for s in samples] == list(range(10))
+    import json
+
+    for s, line in zip(samples, rec.lines):   # set-up snapshots read no statistic
+        want = json.loads(line)["rois"]
+        assert list(s.ab) == [tuple(want[f"{x},{y},{w_},{h_}"]) for x, y, w_, h_ in rois]
+    assert "BALLOON-DONE 10" in lines

@@ -51,7 +51,10 @@ class _Frame:
         ch = ans["cell"][1]
         x, y, w, h = roi[0], roi[1], roi[2], roi[3]
         a = b = None
-        if w == cw and h == ch and x % cw == 0 and y % ch == 0:
+        named = ans.get("rois", {}).get(_key(roi))
+        if named is not None:       # a script's own cells (the sampler's block)
+            a, b = named
+        elif w == cw and h == ch and x % cw == 0 and y % ch == 0:
             a, b = ans["means"][y // ch][x // cw]
         # a blob box may be cell-sized and aligned: it gets its recorded L maximum too
         s = _Stats(a, b, ans["lmax"].get(_key(roi)))
