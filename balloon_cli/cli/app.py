@@ -12,7 +12,7 @@ import typer
 from typer.core import TyperGroup
 
 from balloon_cli import __version__
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.errors import EXIT_ERROR, EXIT_INTERRUPTED, BalloonError
 
 
@@ -23,10 +23,10 @@ class _FunnelGroup(TyperGroup):
         try:
             return super().invoke(ctx)
         except BalloonError as exc:
-            _console.error(str(exc))
+            console.error(str(exc))
             raise typer.Exit(EXIT_ERROR) from None
         except KeyboardInterrupt:
-            _console.error("interrupted")
+            console.error("interrupted")
             raise typer.Exit(EXIT_INTERRUPTED) from None
 
 

@@ -12,7 +12,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from balloon_cli import profile as profiles
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 
 #: Where each `[camera.gains]` value lives on the sensor (page: registers).
@@ -44,17 +44,17 @@ def ports(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
 
     cameras = list_cameras()
     if as_json:
-        _console.out.print_json(json.dumps([
+        console.out.print_json(json.dumps([
             {"device": c.device, "board": c.board, "vid": c.vid, "pid": c.pid,
              "serial_number": c.serial_number, "description": c.description}
             for c in cameras]))
         return
     if not cameras:
-        _console.err.print("no camera found (plug it in with a data USB cable; "
+        console.err.print("no camera found (plug it in with a data USB cable; "
                            "or try the emulator: balloon emulate)", markup=False)
         return
     for c in cameras:
-        _console.out.print(c.describe(), markup=False)
+        console.out.print(c.describe(), markup=False)
 
 
 @app.command()
@@ -73,13 +73,13 @@ def gains(
 
     target = profiles.resolve(profile, for_writing=True)
     base = profiles.load(target) if target.exists() else profiles.Profile.new(target.stem)
-    with _console.err.status("letting auto white balance and exposure settle…"), \
+    with console.err.status("letting auto white balance and exposure settle…"), \
             _open(port) as transport:
         values = read_gains(transport, base, settle_s=settle, lock_s=lock)
     path, _written, created = store_gains(target, values)
     data = {"profile": str(path), "created": created, "gains": values.__dict__}
     if as_json:
-        _console.out.print_json(json.dumps(data))
+        console.out.print_json(json.dumps(data))
         return
     table = Table(title=escape(f"gains → {path} ({'created' if created else 'updated [camera]'})"),
                   title_justify="left")
@@ -88,7 +88,7 @@ def gains(
     table.add_column("value", justify="right")
     for key, value in values.__dict__.items():
         table.add_row(key, _GAIN_REGISTERS[key], str(value))
-    _console.out.print(table)
+    console.out.print(table)
 
 
 @app.command()
@@ -125,7 +125,7 @@ def sample(
                         TextColumn("{task.completed} frames · {task.fields[rate]} pairs/s · "
                                    "mean a, b {task.fields[mean]} · {task.fields[garbled]} "
                                    "garbled"),
-                        TimeElapsedColumn(), console=_console.err, transient=True,
+                        TimeElapsedColumn(), console=console.err, transient=True,
                         disable=as_json)
     try:
         with _open(port) as transport, progress:
@@ -137,7 +137,7 @@ def sample(
             def on_progress(p) -> None:
                 if p.looks_neutral and not warned:
                     warned.append(True)
-                    _console.warn(neutral_warning(side, p.neutral_share))
+                    console.warn(neutral_warning(side, p.neutral_share))
                 elapsed = progress.tasks[0].elapsed or 0.0
                 rate = f"{p.pairs / elapsed:,.0f}" if elapsed > 0 else "–"
                 mean = "–" if p.mean_ab is None else f"{p.mean_ab[0]:.1f}, {p.mean_ab[1]:.1f}"
@@ -159,12 +159,12 @@ def sample(
     if legacy_text:
         summary["legacy_text"] = str(recorder.legacy_path) if run.path else None
     if as_json:
-        _console.out.print_json(json.dumps(summary))
+        console.out.print_json(json.dumps(summary))
     else:
         saved = f"{run.rows} samples from {run.frames} frames saved to {run.path}" if run.path \
             else "no frame arrived; nothing saved"
         garbled = f"; {run.garbled} garbled lines skipped" if run.garbled else ""
-        _console.out.print(f"{saved}{garbled}", markup=False)
+        console.out.print(f"{saved}{garbled}", markup=False)
     if run.error is not None:
         raise run.error
     if interrupted is not None:
@@ -198,13 +198,13 @@ def emulate(
                                                         "pattern such as frames/image_%04d.jpg")
     server = serve_pty(str(video) if video else None, fps=fps, realtime=realtime,
                        flash_dir=str(flash) if flash else None)
-    _console.out.print(server.path, markup=False)
-    _console.err.print(f"emulated Nicla Vision on {server.path} (serial "
+    console.out.print(server.path, markup=False)
+    console.err.print(f"emulated Nicla Vision on {server.path} (serial "
                        f"{server.board.serial_number}); Ctrl-C stops it", markup=False)
     try:
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:  # Ctrl-C is how this command normally ends: exit 0
-        _console.err.print("emulator stopped", markup=False)
+        console.err.print("emulator stopped", markup=False)
     finally:
         server.stop()

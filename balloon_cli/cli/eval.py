@@ -12,7 +12,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE
 from balloon_cli.scoring.metrics import FAIL_UNDER_METRICS, Scores, check_fail_under
@@ -101,7 +101,7 @@ def _render(report: EvalReport) -> None:
         table.add_row("annotated video", d["out"], *pad)
     if report.plot_paths:
         table.add_row("plots", str(Path(report.plot_paths[0]).parent), *pad)
-    _console.out.print(table)
+    console.out.print(table)
 
 
 def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
@@ -110,7 +110,7 @@ def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
 
     report = score_boxes(video, boxes, profile, label=label, scene_gap=scene_gap)
     if as_json:
-        _console.out.print_json(json.dumps(report.to_dict()))
+        console.out.print_json(json.dumps(report.to_dict()))
         return
     t = Table(title=f"balloon eval (profile {report.name}): '{label}' stills by scene "
                     f"(reset, 3 steps each; hit = chosen blob centred in a {label} box)",
@@ -122,12 +122,12 @@ def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
                   str(s.held.false_locks), str(s.held.misses))
     t.add_row("all scenes", str(report.frames), str(report.targets), str(report.hits),
               str(report.false_locks), str(report.misses), style="bold")
-    _console.out.print(t)
-    _console.out.print(f"hit rate {report.hit_rate:.1%} of the frames with a {label} balloon")
+    console.out.print(t)
+    console.out.print(f"hit rate {report.hit_rate:.1%} of the frames with a {label} balloon")
 
 
 def _usage(message: str) -> typer.Exit:
-    _console.error(message)
+    console.error(message)
     return typer.Exit(EXIT_USAGE)
 
 
@@ -224,9 +224,9 @@ def eval_(
         kwargs.update(compare_legacy=True)
     from balloon_cli.scoring.eval import evaluate  # here: it loads the detector (OpenCV, imlib)
 
-    if not as_json and _console.err.is_terminal:
+    if not as_json and console.err.is_terminal:
         with Progress(TextColumn("eval"), BarColumn(), MofNCompleteColumn(),
-                      TimeRemainingColumn(), console=_console.err, transient=True) as bar:
+                      TimeRemainingColumn(), console=console.err, transient=True) as bar:
             task = bar.add_task("eval", total=None)
 
             def progress(done: int, total: int | None) -> None:
@@ -236,11 +236,11 @@ def eval_(
     else:
         report = evaluate(video, profile, **kwargs)
     if as_json:
-        _console.out.print_json(json.dumps(report.to_dict()))
+        console.out.print_json(json.dumps(report.to_dict()))
     else:
         _render(report)
     if limits and report.scores is not None:
         short = check_fail_under(report.scores, limits)
         if short:
-            _console.error("below --fail-under: " + ", ".join(map(str, short)))
+            console.error("below --fail-under: " + ", ".join(map(str, short)))
             raise typer.Exit(EXIT_THRESHOLD)

@@ -9,7 +9,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.colour.fit import fit_files
 
@@ -66,13 +66,13 @@ def fit(
                        strict=strict)
     data = report.to_dict()
     for w in report.warnings:
-        _console.warn(w.message)
+        console.warn(w.message)
     if as_json:
-        _console.out.print_json(json.dumps(data))
+        console.out.print_json(json.dumps(data))
         return
     skipped = report.samples.skipped_summary()
     if skipped:
-        _console.warn(skipped)
+        console.warn(skipped)
     table = Table(title=escape(f"colour model → {data['profile']}"
                                f" ({'created' if data['created'] else 'updated [colour]'})"),
                   show_header=False, title_justify="left")
@@ -106,4 +106,4 @@ def fit(
                                     f"{(bg['pass_share'] or 0) * 100:.1f}% of them still pass")
     if data["plot"]:
         table.add_row("plot", data["plot"])
-    _console.out.print(table)
+    console.out.print(table)

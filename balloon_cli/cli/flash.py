@@ -12,7 +12,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TransferSpeedColumn
 
 from balloon_cli import profile as profiles
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.cli.device import PORT_HELP
 from balloon_cli.errors import EXIT_USAGE, Interrupted
@@ -24,7 +24,7 @@ _STEPS = {"render": "rendering main.py", "compare": "comparing with the camera's
 
 
 def _usage(message: str) -> typer.Exit:
-    _console.error(message)
+    console.error(message)
     return typer.Exit(EXIT_USAGE)
 
 
@@ -54,7 +54,7 @@ def flash(
     from balloon_cli.firmware import flash as flashing
 
     steps = Progress(TextColumn("{task.description}"), BarColumn(), DownloadColumn(),
-                     TransferSpeedColumn(), console=_console.err, transient=True,
+                     TransferSpeedColumn(), console=console.err, transient=True,
                      disable=as_json)
     with steps:
         task = steps.add_task("connecting", total=None)
@@ -76,13 +76,13 @@ def flash(
                                     output=output, drive=drive, reset=not no_reset,
                                     progress=on_progress, on_step=on_step)
     if as_json:
-        _console.out.print_json(json.dumps(result.to_dict()))
+        console.out.print_json(json.dumps(result.to_dict()))
         return
     _render_flash(result, restore)
 
 
 def _render_flash(result, restored: bool) -> None:
-    say = _console.out.print
+    say = console.out.print
     size = f"{result.size} bytes, sha256 {result.sha256[:12]}"
     if result.method == "file":
         where = f"written to {result.target}" if result.target else "valid MicroPython"
@@ -103,7 +103,7 @@ def _render_flash(result, restored: bool) -> None:
     elif result.reset:
         say("camera reset")
     if result.note:
-        _console.warn(result.note)
+        console.warn(result.note)
     say(f"done in {result.seconds:.1f} s", markup=False)
 
 
@@ -129,7 +129,7 @@ def monitor(
         sys.stdout.write(json.dumps(obj) + "\n")
         sys.stdout.flush()
 
-    live = Live("waiting for the camera's frames…", console=_console.err, transient=False,
+    live = Live("waiting for the camera's frames…", console=console.err, transient=False,
                 auto_refresh=False, redirect_stdout=False, redirect_stderr=False)
 
     def status(stats) -> str:
@@ -146,7 +146,7 @@ def monitor(
                 f"| {stats.frames} frames, {stats.garbled} garbled, "
                 f"{stats.reconnects} reconnects")
 
-    live_ok = not as_json and _console.err.is_terminal  # one redrawn line on a terminal
+    live_ok = not as_json and console.err.is_terminal  # one redrawn line on a terminal
 
     def on_frame(frame, stats) -> None:
         if as_json:
@@ -154,13 +154,13 @@ def monitor(
         elif live_ok:
             live.update(escape(status(stats)), refresh=True)
         elif stats.frames % 10 == 0:  # a log, not a redrawn line, when stderr is a pipe
-            _console.err.print(status(stats), markup=False, highlight=False)
+            console.err.print(status(stats), markup=False, highlight=False)
 
     def on_text(text: str, stats) -> None:
         if as_json:
             emit({"type": "text", "text": text})
         else:
-            _console.err.print(text, markup=False, highlight=False)
+            console.err.print(text, markup=False, highlight=False)
 
     interrupted = None
     with open_transport(port, enter_raw=False) as transport:
@@ -180,11 +180,11 @@ def monitor(
     else:
         s = result.stats
         rate = "" if s.fps is None else f", {s.fps:.1f} fps"
-        _console.out.print(f"{s.frames} frames{rate}; {s.garbled} garbled lines skipped; "
+        console.out.print(f"{s.frames} frames{rate}; {s.garbled} garbled lines skipped; "
                            f"{s.reconnects} reconnects; stopped: {result.stopped}",
                            markup=False)
         if not s.frames and result.error is None:
-            _console.warn("no per-frame line arrived: is the detector on the camera? "
+            console.warn("no per-frame line arrived: is the detector on the camera? "
                           "(balloon flash --profile P)")
     if result.error is not None:
         raise result.error
@@ -231,13 +231,13 @@ def sim(
                "lines": [{"text": line.text, "source_frame": line.source_frame,
                           "snapshots": line.snapshots} for line in result.lines]}
     if as_json:
-        _console.err.print_json(json.dumps(summary))
+        console.err.print_json(json.dumps(summary))
     else:
-        _console.err.print(f"sim: {result.snapshots} snapshots in {result.seconds:.2f} s "
+        console.err.print(f"sim: {result.snapshots} snapshots in {result.seconds:.2f} s "
                            f"({result.fps:.1f}/s), {result.camera_ms / 1000:.1f} s of camera "
                            f"time; stopped: {result.stopped}", markup=False)
     if result.stopped == "exception":
         sys.stdout.write(result.traceback)
         sys.stdout.flush()
-        _console.error("the script raised " + result.traceback.strip().splitlines()[-1])
+        console.error("the script raised " + result.traceback.strip().splitlines()[-1])
         raise typer.Exit(1)

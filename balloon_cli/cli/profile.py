@@ -7,7 +7,7 @@ import json
 import typer
 
 from balloon_cli import profile as profiles
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 
 profile_app = typer.Typer(help="Show and check profiles.", no_args_is_help=True)
@@ -23,10 +23,10 @@ def show(
     path = profiles.resolve(name)
     p = profiles.load(path)
     if as_json:
-        _console.out.print_json(json.dumps({"path": str(path), **profiles.to_dict(p)}))
+        console.out.print_json(json.dumps({"path": str(path), **profiles.to_dict(p)}))
     else:
-        _console.out.print(f"# {path}", markup=False)
-        _console.out.print(profiles.dumps(p), markup=False, end="", soft_wrap=True)
+        console.out.print(f"# {path}", markup=False)
+        console.out.print(profiles.dumps(p), markup=False, end="", soft_wrap=True)
 
 
 @profile_app.command("list")
@@ -39,9 +39,9 @@ def list_(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
     rows = [{"name": k, "path": str(v), "shipped": False} for k, v in found.items()]
     rows += [{"name": k, "path": str(v), "shipped": True} for k, v in shipped.items()]
     if as_json:
-        _console.out.print_json(json.dumps(rows))
+        console.out.print_json(json.dumps(rows))
         return
     for row in rows:
-        _console.out.print(f"{row['name']:<16} {row['path']}" +
+        console.out.print(f"{row['name']:<16} {row['path']}" +
                            ("  (example shipped with balloon)" if row["shipped"] else ""),
                            markup=False)

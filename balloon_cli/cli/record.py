@@ -7,7 +7,7 @@ import typer
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from balloon_cli import profile as profiles
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.cli.device import PORT_HELP
 from balloon_cli.errors import EXIT_USAGE, Interrupted
@@ -15,7 +15,7 @@ from balloon_cli.errors import EXIT_USAGE, Interrupted
 
 
 def _usage(message: str) -> None:
-    _console.error(message)
+    console.error(message)
     raise typer.Exit(EXIT_USAGE)
 
 
@@ -65,7 +65,7 @@ def record(
     progress = Progress(TextColumn("recording"), BarColumn(),
                         TextColumn("{task.completed} frames, {task.fields[dropped]} dropped, "
                                    "{task.fields[fps]:.1f} fps, {task.fields[rate]}"),
-                        TimeElapsedColumn(), console=_console.err, transient=True,
+                        TimeElapsedColumn(), console=console.err, transient=True,
                         disable=as_json)
     try:
         with open_transport(port) as transport, progress:
@@ -88,9 +88,9 @@ def record(
             recorder.discard()
         raise
     if as_json:
-        _console.out.print_json(json.dumps(run.to_dict()))
+        console.out.print_json(json.dumps(run.to_dict()))
     else:
-        _console.out.print(_summary(run), markup=False, soft_wrap=True)
+        console.out.print(_summary(run), markup=False, soft_wrap=True)
     if run.error is not None:
         raise run.error
     if interrupted is not None:

@@ -8,7 +8,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_USAGE
 from balloon_cli.synth import SCENES, get_scene, write_clip
@@ -27,7 +27,7 @@ def _list_scenes() -> None:
     table.add_column("contents")
     for scene in SCENES.values():
         table.add_row(scene.name, str(scene.seed), scene.description)
-    _console.out.print(table)
+    console.out.print(table)
 
 
 @app.command()
@@ -99,7 +99,7 @@ def synth(
         _list_scenes()
         return
     if not output:
-        _console.error("missing option '-o' / '--output' (a .mp4 file or a DIR/ for PNG "
+        console.error("missing option '-o' / '--output' (a .mp4 file or a DIR/ for PNG "
                        "frames)")
         raise typer.Exit(EXIT_USAGE)
     scene = get_scene(
@@ -110,14 +110,14 @@ def synth(
         distractors=distractors, distractor_colours=_names(distractor_colours),
         crossings=crossings, green_cast=green_cast, exposure_drift=exposure_drift, noise=noise)
     with Progress(TextColumn("synth {task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeRemainingColumn(), console=_console.err, transient=True,
-                  disable=as_json or not _console.err.is_terminal) as bar:
+                  TimeRemainingColumn(), console=console.err, transient=True,
+                  disable=as_json or not console.err.is_terminal) as bar:
         task = bar.add_task(scene.name, total=frames)
         report = write_clip(output, truth, scene, frames,
                             progress=lambda done, total: bar.update(task, completed=done))
     data = report.to_dict()
     if as_json:
-        _console.out.print_json(json.dumps(data))
+        console.out.print_json(json.dumps(data))
         return
     w, h = report.resolution_wh
     table = Table(title=f"synthetic clip → {data['output']}", show_header=False,
@@ -130,4 +130,4 @@ def synth(
     table.add_row("target", f"visible in {report.visible_frames} frames, partly hidden in "
                             f"{report.occluded_frames}, fully hidden in {report.hidden_frames}")
     table.add_row("time", f"{report.seconds:.2f} s ({report.ms_per_frame:.1f} ms/frame)")
-    _console.out.print(table)
+    console.out.print(table)

@@ -11,7 +11,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from balloon_cli import profile as profiles
-from balloon_cli.cli import _console
+from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.scoring.tune import (OBJECTIVES, PARAMETERS, SPLITS, Score, TuneError,
                                       tune as run_tune)
@@ -75,9 +75,9 @@ def tune(
                   holdout_every=holdout_every, label=label, repeats=repeats, workers=workers,
                   dask_address=dask, output=out, table=table_path, plot=plot,
                   name=f"{base.name}-tuned" if output is None else None)
-    if not as_json and _console.err.is_terminal:
+    if not as_json and console.err.is_terminal:
         with Progress(TextColumn("tune"), BarColumn(), MofNCompleteColumn(),
-                      TimeRemainingColumn(), console=_console.err, transient=True) as bar:
+                      TimeRemainingColumn(), console=console.err, transient=True) as bar:
             task = bar.add_task("tune", total=None)
 
             def progress(done: int, total: int) -> None:
@@ -87,7 +87,7 @@ def tune(
     else:
         report = run_tune(sources, truth, base, **kwargs)
     if as_json:
-        _console.out.print_json(json.dumps(report.to_dict()))
+        console.out.print_json(json.dumps(report.to_dict()))
     else:
         _render(report, objective, top)
     if report.refused:
@@ -110,9 +110,9 @@ def _render(report, objective: str, top: int) -> None:
                       _hfm(f.best.held), f"{_hfm(f.best.train)} of {f.best.train.frames}")
         t.add_row("all scenes", str(report.held_best.frames), _hfm(report.held_base),
                   _hfm(report.held_best), "", style="bold")
-        _console.out.print(t)
+        console.out.print(t)
     else:
-        _console.out.print("held-out frames are interleaved with the tuning frames (seconds "
+        console.out.print("held-out frames are interleaved with the tuning frames (seconds "
                            "apart): this is not a test of generalisation; use --split scene")
     t = Table(title=escape(f"balloon tune: {len(report.trials)} trials ({report.executor}), "
                            f"objective {objective}"
@@ -132,7 +132,7 @@ def _render(report, objective: str, top: int) -> None:
             cells += [f"{x.held.hits}/{x.held.frames}", str(x.held.false_locks),
                       f"{x.held_value:g}"]
         t.add_row(str(x.index) + (" (base)" if x.index == 0 else ""), *cells, style=style)
-    _console.out.print(t)
+    console.out.print(t)
     # The winning parameters in a table of their own: one per row, never squeezed.
     best = Table(title=f"trial {report.best.index}: parameters", show_header=False,
                  title_justify="left")
@@ -141,11 +141,11 @@ def _render(report, objective: str, top: int) -> None:
     for key, value in report.best.params.items():
         best.add_row(key, f"{value:.4g}")
     if report.best.params:
-        _console.out.print(best)
+        console.out.print(best)
     held = "scenes left out" if report.folds else "held-out frames"
-    _console.out.print(f"{held}: base {_hfm(report.held_base)}, tuned {_hfm(report.held_best)} "
+    console.out.print(f"{held}: base {_hfm(report.held_base)}, tuned {_hfm(report.held_best)} "
                        f"(hits / false locks / misses)")
     if report.profile_path is not None:
-        _console.out.print(f"best: trial {report.best.index} → {escape(str(report.profile_path))}"
+        console.out.print(f"best: trial {report.best.index} → {escape(str(report.profile_path))}"
                            + (f"; table {report.table_path}" if report.table_path else "")
                            + (f"; plot {report.plot_path}" if report.plot_path else ""))

@@ -99,7 +99,8 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
         VideoError: the video cannot be opened.
         ValueError: ``frames`` < 0.
     """
-    from balloon_cli.device.emulator.board import Emulator, HardReset, PowerOff
+    from balloon_cli.device.emulator.board import Emulator
+    from balloon_cli.device.emulator.signals import HardReset, PowerOff
     from balloon_cli.device.emulator.hardware import Hardware
     from balloon_cli.device.emulator.repl import Firmware
     from balloon_cli.device.emulator.runtime import EXCEPTION, Runtime

@@ -811,12 +811,12 @@ def find_blobs(
     # int() where _find_blobs_py uses int(), and for the two filters ("count >= t") the
     # smallest integer >= t.
     return kernel.find_blobs(
-        g, _at_least(pixels_threshold), _at_least(area_threshold), bool(merge),
+        g, at_least(pixels_threshold), at_least(area_threshold), bool(merge),
         margin if type(margin) is int else int(margin),
         x_stride if type(x_stride) is int else int(x_stride),
         y_stride if type(y_stride) is int else int(y_stride),
         int(threshold[0]), int(threshold[1]), bool(invert),
-        _need_bits(kernel, need), Blob, _plain_blob(kernel),
+        _need_bits(kernel, need), Blob, plain_blob(kernel),
     )
 
 
@@ -824,7 +824,7 @@ def find_blobs(
 _BIG = 2**62
 
 
-def _at_least(t: object) -> int:
+def at_least(t: object) -> int:
     """The smallest integer n with ``n >= t``."""
     if type(t) is int:
         return t
@@ -849,7 +849,7 @@ def _need_bits(kernel, need: frozenset[str]) -> int:
 
 
 @lru_cache(maxsize=None)
-def _plain_blob(kernel) -> bool:
+def plain_blob(kernel) -> bool:
     """True if the kernel may build :class:`Blob` objects by filling their ``__dict__``
     (the same objects as ``Blob(...)``: no ``__post_init__``, no slots, the kernel's fields)."""
     return (tuple(Blob.__dataclass_fields__) == tuple(kernel.FIELDS) and not hasattr(Blob, "__post_init__")

@@ -34,7 +34,8 @@ BOARDS: tuple[str, ...] = ("nicla", "lut")
 _F32 = np.float32
 
 
-def _check_board(board: str) -> str:
+def check_board(board: str) -> str:
+    """`board` if it names a LAB variant (:data:`BOARDS`), else ValueError naming them."""
     if board not in BOARDS:
         raise ValueError(f"unknown board {board!r}; valid choices: {', '.join(repr(b) for b in BOARDS)}")
     return board
@@ -178,7 +179,7 @@ def lab_table(board: str = "nicla") -> NDArray[np.int8]:
     Raises:
         ValueError: if ``board`` is not one of :data:`BOARDS`.
     """
-    return _cached_table(_check_board(board))
+    return _cached_table(check_board(board))
 
 
 def rgb565_to_lab(frame_rgb565: NDArray[np.uint16], board: str = "nicla") -> NDArray[np.int8]:

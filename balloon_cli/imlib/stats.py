@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._f32 import f32, fma_f32, fma_f32_scalar
-from .lab import _check_board, lab_table
+from .lab import check_board, lab_table
 
 __all__ = ["Statistics", "ab_grid_means_bgr", "ab_grid_means_rgb565", "grid_means", "grid_channel_means", "statistics"]
 
@@ -85,7 +85,9 @@ class Statistics:
     b_uq: int
 
 
-def _clip_roi(shape: tuple[int, ...], roi: Sequence[int] | None) -> tuple[int, int, int, int]:
+def clip_roi(shape: tuple[int, ...], roi: Sequence[int] | None) -> tuple[int, int, int, int]:
+    """``roi`` (x, y, w, h; None = the whole image) clipped to an image of `shape`, as the
+    firmware clips it; ValueError when nothing of it is inside."""
     h, w = int(shape[0]), int(shape[1])
     if roi is None:
         return 0, 0, w, h
@@ -140,7 +142,7 @@ def statistics(lab: NDArray[np.int8], roi: Sequence[int] | None = None) -> Stati
         ValueError: if the ROI does not overlap the image.
     """
     lab = np.asarray(lab)
-    x, y, w, h = _clip_roi(lab.shape, roi)
+    x, y, w, h = clip_roi(lab.shape, roi)
     block = lab[y : y + h, x : x + w].reshape(-1, 3).astype(np.int64)
     n = w * h
     fields: list[int] = []
@@ -394,7 +396,7 @@ def changed_cells_means(rows: int, cols: int, ch: int, cw: int, board: str = "ni
     if mod is None:
         return None
     n = ch * cw
-    return mod.ChangedCells(_ab_table(_check_board(board)), rows, cols, ch, cw,
+    return mod.ChangedCells(_ab_table(check_board(board)), rows, cols, ch, cw,
                             n <= _RISKY_ONLY_EXACT_N, _risky_distance(n))
 
 
@@ -434,7 +436,7 @@ def ab_grid_means_rgb565(frame_rgb565: NDArray[np.uint16], rows: int, cols: int,
     Raises:
         ValueError: for an unknown board, a bad shape or a grid that does not fit.
     """
-    table = _ab_table(_check_board(board))
+    table = _ab_table(check_board(board))
     f = np.asarray(frame_rgb565)
     if f.ndim != 2:
         raise ValueError(f"expected an (H, W) RGB565 frame, got shape {f.shape}")
@@ -462,7 +464,7 @@ def ab_cell_means_rgb565(block_rgb565: NDArray[np.uint16], board: str = "nicla")
     Returns:
         (A mean, B mean) as ints.
     """
-    table = _ab_table(_check_board(board))
+    table = _ab_table(check_board(board))
     pairs = np.take(table, np.asarray(block_rgb565, dtype=np.uint16)).view(np.uint8).reshape(-1, 2)
     n = pairs.shape[0]
     if n == 0:
@@ -490,7 +492,7 @@ def ab_grid_means_bgr(frame_bgr: NDArray[np.uint8], rows: int, cols: int, board:
     Returns:
         (rows, cols, 2) int64 array of (A mean, B mean).
     """
-    table = _ab_table(_check_board(board))
+    table = _ab_table(check_board(board))
     f = np.asarray(frame_bgr)
     if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
         raise ValueError(f"expected an (H, W, 3) uint8 BGR frame, got {f.dtype} {f.shape}")

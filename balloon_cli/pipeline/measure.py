@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
-from balloon_cli.imlib.blobs import Blob, _at_least, _plain_blob, find_blobs
+from balloon_cli.imlib.blobs import Blob, at_least, plain_blob, find_blobs
 from balloon_cli.imlib.morph import fill_rect
 from balloon_cli.imlib.lab import rgb565_to_lab
 from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
@@ -198,9 +198,9 @@ class MaskBlobs:
             self._mask_args = (p["cell_w"], p["cell_h"], p["width"], p["height"], p["close"], p["open"])
             # mask_blobs' find_blobs call as the public wrapper hands it to the kernel:
             # default strides (2, 1), threshold (127, 255), not inverted, every field.
-            self._blob_args = (_at_least(p["pixels_threshold"]), _at_least(p["area_threshold"]),
+            self._blob_args = (at_least(p["pixels_threshold"]), at_least(p["area_threshold"]),
                                bool(p["merge"]), int(p["margin"]), 2, 1, 127, 255, False,
-                               blobs.NEED_ALL, Blob, _plain_blob(blobs))
+                               blobs.NEED_ALL, Blob, plain_blob(blobs))
 
     def __getstate__(self) -> dict[str, Any]:  # picklable (process pools): no kernels, no buffers
         return {"params": self.params, "size": self.size}

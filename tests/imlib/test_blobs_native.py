@@ -82,7 +82,7 @@ def _check(mask: np.ndarray, **params: Any) -> list[Blob]:
 def test_kernel_is_used_and_tables_match() -> None:
     assert KERNEL.tables() == (blobs_mod._COS, blobs_mod._SIN)
     assert tuple(KERNEL.FIELDS) == tuple(f.name for f in dataclasses.fields(Blob))
-    assert blobs_mod._plain_blob(KERNEL)
+    assert blobs_mod.plain_blob(KERNEL)
 
 
 def test_dispatch_native_and_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -354,10 +354,10 @@ def _kernel_call(mask: np.ndarray, window: Any = None, **params: Any) -> list[Bl
     p = {"pixels_threshold": 10, "area_threshold": 10, "merge": False, "margin": 0, "x_stride": 2,
          "y_stride": 1, "threshold": (127, 255), "invert": False, **params}
     lo, hi = p["threshold"]
-    return KERNEL.find_blobs(np.ascontiguousarray(mask), blobs_mod._at_least(p["pixels_threshold"]),
-                             blobs_mod._at_least(p["area_threshold"]), bool(p["merge"]), int(p["margin"]),
+    return KERNEL.find_blobs(np.ascontiguousarray(mask), blobs_mod.at_least(p["pixels_threshold"]),
+                             blobs_mod.at_least(p["area_threshold"]), bool(p["merge"]), int(p["margin"]),
                              int(p["x_stride"]), int(p["y_stride"]), int(lo), int(hi), bool(p["invert"]),
-                             KERNEL.NEED_ALL, Blob, blobs_mod._plain_blob(KERNEL), window)
+                             KERNEL.NEED_ALL, Blob, blobs_mod.plain_blob(KERNEL), window)
 
 
 def _members(mask: np.ndarray, threshold: tuple[int, int], invert: bool) -> np.ndarray:

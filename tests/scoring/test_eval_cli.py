@@ -66,7 +66,7 @@ def test_eval_annotated_output(cli, clip, tmp_path):
 def test_eval_progress_bar_on_a_terminal(cli, clip, monkeypatch):
     from rich.console import Console
 
-    from balloon_cli.cli import _console
+    from balloon_cli.cli import console
 
     import balloon_cli.scoring.eval as cmd  # the command imports evaluate() from here when it runs
 
@@ -80,7 +80,7 @@ def test_eval_progress_bar_on_a_terminal(cli, clip, monkeypatch):
         return real(*args, progress=wrapped, **kwargs)
 
     monkeypatch.setattr(cmd, "evaluate", spy)
-    monkeypatch.setattr(_console, "err", Console(file=io.StringIO(), force_terminal=True,
+    monkeypatch.setattr(console, "err", Console(file=io.StringIO(), force_terminal=True,
                                                  width=80))
     r = cli("eval", clip, "--profile", "disc")
     assert r.exit_code == 0, r.stderr

@@ -17,6 +17,7 @@ from typing import Iterator
 
 from .faults import FaultInjector, Faults
 from .fs import FlashFS
+from .signals import HardReset, PowerOff
 
 USB_VID = 0x2341
 USB_PID_OLD = 0x045F  # OpenMV <= v4.6 and >= v5.0 (device.md §5)
@@ -33,14 +34,6 @@ _uid_counter = itertools.count(1)
 
 class LinkDown(OSError):
     """The emulated USB link is gone (hard reset, bootloader, fault injection or power off)."""
-
-
-class PowerOff(BaseException):
-    """Unwinds the firmware thread when the board is switched off."""
-
-
-class HardReset(BaseException):
-    """Unwinds the firmware thread for ``machine.reset()``; the board then reboots."""
 
 
 class Emulator:

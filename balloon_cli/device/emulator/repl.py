@@ -12,15 +12,13 @@ import codeop
 import struct
 from typing import TYPE_CHECKING
 
-from .board import HardReset, PowerOff
 from .hardware import Hardware
 from .runtime import EXCEPTION, SYSTEM_EXIT, Runtime
+from .signals import MICROPYTHON_VERSION, OPENMV_VERSION, HardReset, PowerOff
 
 if TYPE_CHECKING:
     from .board import Emulator
 
-OPENMV_VERSION = (4, 8, 1)
-MICROPYTHON_VERSION = "1.25.0"
 BOARD_MACHINE = "Arduino Nicla Vision with STM32H747"
 BANNER = (f"OpenMV v{'.'.join(map(str, OPENMV_VERSION))}; MicroPython v{MICROPYTHON_VERSION}; "
           f"{BOARD_MACHINE}")

@@ -14,7 +14,7 @@ import types
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .board import HardReset, PowerOff
+from .signals import HardReset, PowerOff
 
 if TYPE_CHECKING:
     from .repl import Firmware

@@ -49,8 +49,3 @@ def make_builtin_modules() -> dict[str, Callable]:
     table["image"] = image.make_image
     return table
 
-
-def new_module(name: str, doc: str | None = None, **attrs) -> types.ModuleType:
-    module = types.ModuleType(name, doc)
-    module.__dict__.update(attrs)
-    return module

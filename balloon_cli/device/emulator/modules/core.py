@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib as _hashlib
 
 from ..fs import S_IFDIR, oserror
-from . import new_module
+from .factory import new_module
 
 
 def make_sys(runtime):

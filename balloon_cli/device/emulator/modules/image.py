@@ -12,7 +12,7 @@ import struct
 import numpy as np
 
 from ..camera import GRAYSCALE, JPEG, RGB565
-from . import new_module
+from .factory import new_module
 
 
 def _imlib():
@@ -40,10 +40,10 @@ class Statistics:
         self._image, self._roi, self._means, self._full = image, roi, means, None
         self._clipped = None
         if means is None:
-            from balloon_cli.imlib.stats import _clip_roi
+            from balloon_cli.imlib.stats import clip_roi
 
             # ValueError now, as the board raises at once; kept for the means.
-            self._clipped = _clip_roi(image._a.shape, roi)
+            self._clipped = clip_roi(image._a.shape, roi)
 
     @property
     def _lab(self):
@@ -51,10 +51,10 @@ class Statistics:
 
     def _mean(self, channel: int) -> int:
         if self._means is None or self._means[channel] is None:
-            from balloon_cli.imlib.stats import _clip_roi
+            from balloon_cli.imlib.stats import clip_roi
 
             pixels = self._image._a
-            x, y, w, h = self._clipped or _clip_roi(pixels.shape, self._roi)
+            x, y, w, h = self._clipped or clip_roi(pixels.shape, self._roi)
             if channel and pixels.dtype == np.uint16:  # A/B: the fused exact path on the ROI
                 a, b = _imlib().ab_cell_means_rgb565(pixels[y:y + h, x:x + w])
                 self._means = [None if self._means is None else self._means[0], int(a), int(b)]

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from ..board import HardReset, PowerOff
-from ..repl import OPENMV_VERSION
-from . import new_module
+from ..signals import OPENMV_VERSION, HardReset, PowerOff
+from .factory import new_module
 
 TICKS_PERIOD = 1 << 30  # MicroPython ticks wrap at 2**30
 _EPOCH_2025 = 788_918_400  # seconds from 2000-01-01 (MicroPython epoch) to 2025-01-01

@@ -9,7 +9,7 @@ takes effect at the next ``set_framesize``; ``reset()`` reloads the register tab
 from __future__ import annotations
 
 from ..camera import BAYER, GRAYSCALE, JPEG, RGB565, YUV422
-from . import new_module
+from .factory import new_module
 
 FRAMESIZES = {
     "QQCIF": (88, 72), "QCIF": (176, 144), "CIF": (352, 288), "QQSIF": (88, 60), "QSIF": (176, 120),
