@@ -33,6 +33,9 @@ PORTABLE = PKG / "pipeline" / "portable"
 PORTABLE_MODULES = ("blobs", "confidence", "frame", "kalman")
 # No fused multiply-adds the source did not ask for: compiled floats must equal CPython's.
 CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math"]
+#: Strip the symbols and debug info Python's own build flags (-g) put in (means.so 1.2 MB ->
+#: about 0.2 MB); GNU ld only, elsewhere the linker's default.
+LDFLAGS = ["-s"] if sys.platform.startswith("linux") else []
 
 
 def _digest(paths: list[Path]) -> str:
@@ -86,7 +89,8 @@ def _compile_one(name, srcs, cythonize, Distribution, Extension, build_ext, nati
                                               for i in range(len(pkg) + 1))]:
             (d / "__init__.py").touch()
         main = dest / f"{mod}{srcs[0].suffix}"
-        ext = Extension(f"balloon_cli._native.{name}", [str(main)], extra_compile_args=CFLAGS)
+        ext = Extension(f"balloon_cli._native.{name}", [str(main)], extra_compile_args=CFLAGS,
+                        extra_link_args=LDFLAGS)
         with _CYTHON_LOCK:  # Cython's translator keeps global state: one at a time
             modules = cythonize([ext], language_level=3, quiet=True,
                                 compiler_directives={"binding": False})

@@ -55,6 +55,17 @@ class FitError(BalloonError):
     """The colour model cannot be fitted from the given samples."""
 
 
+class MissingExtra(BalloonError):
+    """A feature needs an optional dependency that is not installed (the hint names the
+    ``pip install 'balloon-cli[EXTRA]'`` that brings it)."""
+
+
+def missing_extra(what: str, module: str, extra: str) -> MissingExtra:
+    """The error for `what` (e.g. ``--plot``) needing `module` from the `extra` extra."""
+    return MissingExtra(f"{what} needs {module}, which is not installed",
+                        hint=f"pip install 'balloon-cli[{extra}]'")
+
+
 class OutputError(BalloonError):
     """An output file cannot be written."""
 

@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import tomlkit
 
 from balloon_cli.errors import ProfileError
 from balloon_cli.fsio import atomic_write_text
@@ -640,6 +639,8 @@ _COMMENTS = {
 
 
 def _aot(rows: list[dict[str, Any]]) -> Any:
+    import tomlkit  # only to write (it keeps comments); reading uses tomllib
+
     aot = tomlkit.aot()
     for row in rows:
         aot.append(tomlkit.item(row))
@@ -648,6 +649,8 @@ def _aot(rows: list[dict[str, Any]]) -> Any:
 
 def dumps(p: Profile) -> str:
     """Render a profile as TOML text."""
+    import tomlkit  # only to write (it keeps comments); reading uses tomllib
+
     doc = tomlkit.document()
     doc.add(tomlkit.comment(f"balloon profile {p.name!r}; edit with care, or let balloon write it."))
     for section, table in to_dict(p).items():
@@ -759,6 +762,8 @@ def replace_section_text(text: str, p: Profile, section: str, *, origin: str = "
         p: a profile holding the new value of `section`.
         section: the section to replace, e.g. ``colour``.
     """
+    import tomlkit  # only to write (it keeps comments); reading uses tomllib
+
     if section not in _SECTIONS:
         raise ValueError(f"unknown section {section!r}")
     try:

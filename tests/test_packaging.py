@@ -22,8 +22,17 @@ def test_wheel_ships_templates_profiles_and_kernels(tmp_path: Path):
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
                     "--no-build-isolation", "-w", str(tmp_path), str(REPO)], check=True,
                    capture_output=True)
-    (wheel,) = tmp_path.glob("balloon-*.whl")
+    (wheel,) = tmp_path.glob("balloon_cli-*.whl")   # the distribution is balloon-cli
     names = set(zipfile.ZipFile(wheel).namelist())
+    meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
+    metadata = zipfile.ZipFile(wheel).read(meta).decode()
+    assert "Name: balloon-cli" in metadata and "License-Expression: MIT" in metadata
+    assert "Provides-Extra: plot" in metadata and "Provides-Extra: mixture" in metadata
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
+    # scikit-learn and matplotlib are extras, not dependencies
+    requires = [line for line in metadata.splitlines() if line.startswith("Requires-Dist:")]
+    assert not any(("scikit-learn" in r or "matplotlib" in r) and "extra ==" not in r
+                   for r in requires)
     assert "balloon_cli/_data/profiles/green.toml" in names
     assert "balloon_cli/_data/firmware_templates/README.md" in names
     assert "balloon_cli/cli/__init__.py" in names
@@ -36,8 +45,12 @@ def test_wheel_ships_templates_profiles_and_kernels(tmp_path: Path):
         assert set(shipped) == set(native_status())
         for name in shipped:
             *pkg, mod = name.split(".")
-            assert any(n.startswith("/".join(["balloon_cli/_native", *pkg, mod + "."]))
-                       and n.endswith(".so") for n in names), name
+            so = [n for n in names if n.startswith("/".join(["balloon_cli/_native", *pkg,
+                                                             mod + "."])) and n.endswith(".so")]
+            assert so, name
+            if sys.platform.startswith("linux"):  # stripped: no symbol table, no debug info
+                data = zipfile.ZipFile(wheel).read(so[0])
+                assert b".debug_info" not in data and b".symtab" not in data, so[0]
         assert "-py3-none-any" not in wheel.name  # a platform wheel
 
 

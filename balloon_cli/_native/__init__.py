@@ -87,6 +87,15 @@ def native(name: str) -> ModuleType | None:
     return _load(name)
 
 
+def fix_hint() -> str:
+    """How to get the compiled kernels here: ``make native`` in a source checkout, else a
+    reinstall that compiles them (it needs a C compiler and the Python headers)."""
+    if (_PACKAGE.parent / "hatch_build.py").exists():
+        return "run `make native` in the checkout (needs a C compiler)"
+    return ("install a C compiler (e.g. apt-get install build-essential python3-dev), then "
+            "pip install --force-reinstall --no-binary balloon-cli balloon-cli")
+
+
 def status() -> dict[str, str]:
     """Each known compiled module -> ``"native"``, ``"stale"``, ``"missing"`` or ``"off"``."""
     names = sorted(set(_built()) | set(PORTABLE)

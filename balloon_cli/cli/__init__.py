@@ -12,6 +12,7 @@ from balloon_cli.cli.app import app
 
 # Command modules register themselves on `app` when imported.
 from balloon_cli.cli import device as _device  # noqa: E402,F401
+from balloon_cli.cli import doctor as _doctor  # noqa: E402,F401
 from balloon_cli.cli import eval as _eval  # noqa: E402,F401
 from balloon_cli.cli import fit as _fit  # noqa: E402,F401
 from balloon_cli.cli import flash as _flash  # noqa: E402,F401

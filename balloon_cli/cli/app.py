@@ -11,7 +11,7 @@ from __future__ import annotations
 import typer
 from typer.core import TyperGroup
 
-from balloon_cli import __version__
+import balloon_cli
 from balloon_cli.cli import console
 from balloon_cli.errors import EXIT_ERROR, EXIT_INTERRUPTED, BalloonError
 
@@ -44,7 +44,7 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
-        typer.echo(f"balloon {__version__}")
+        typer.echo(f"balloon {balloon_cli.__version__}")
         raise typer.Exit()
 
 

@@ -15,10 +15,11 @@ from rich.table import Table
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE
-from balloon_cli.scoring.metrics import FAIL_UNDER_METRICS, Scores, check_fail_under
+from balloon_cli.scoring.metric_names import FAIL_UNDER_METRICS
 
 if TYPE_CHECKING:
     from balloon_cli.scoring.eval import EvalReport
+    from balloon_cli.scoring.metrics import Scores
 
 COMPARE_CHOICES = ("legacy",)
 
@@ -39,8 +40,7 @@ def _summary_rows(report: EvalReport) -> list[tuple[str, str]]:
         ("lock switches", f"{report.lock_switches}  (steps > {report.switch_distance:g} px)"),
         ("jitter (median / p95)", f"{_fmt(report.jitter_median)} / {_fmt(report.jitter_p95)}"),
         ("speed", f"{report.fps:.1f} frames/s  ({report.seconds:.2f} s; "
-                  + ("compiled kernels)" if report.compiled else
-                     "pure Python: `make native` builds the compiled kernels)")),
+                  + ("compiled kernels)" if report.compiled else "pure Python)")),
     ]
 
 
@@ -124,6 +124,16 @@ def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
               str(report.false_locks), str(report.misses), style="bold")
     console.out.print(t)
     console.out.print(f"hit rate {report.hit_rate:.1%} of the frames with a {label} balloon")
+
+
+def _warn_pure(report: EvalReport) -> None:
+    """One line when the compiled kernels were wanted but not there (a compiler-less
+    install, or an edited checkout), with the fix that applies here."""
+    from balloon_cli._native import enabled, fix_hint
+
+    if not report.compiled and not report.float32 and enabled():
+        console.warn(f"the compiled kernels are not installed: pure Python ran (about half "
+                     f"the speed); {fix_hint()}")
 
 
 def _usage(message: str) -> typer.Exit:
@@ -239,7 +249,10 @@ def eval_(
         console.out.print_json(json.dumps(report.to_dict()))
     else:
         _render(report)
+    _warn_pure(report)
     if limits and report.scores is not None:
+        from balloon_cli.scoring.metrics import check_fail_under
+
         short = check_fail_under(report.scores, limits)
         if short:
             console.error("below --fail-under: " + ", ".join(map(str, short)))

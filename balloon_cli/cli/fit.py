@@ -11,7 +11,6 @@ from rich.table import Table
 
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
-from balloon_cli.colour.fit import fit_files
 
 
 @app.command()
@@ -59,6 +58,8 @@ def fit(
     if not files and frames is None:
         raise typer.BadParameter("give sample files, or --frames DIR --boxes FILE",
                                  param_hint="'FILES...'")
+    from balloon_cli.colour.fit import fit_files  # numpy, scipy: only when fitting
+
     report = fit_files(files or [], output=output, name=name, epsilon=epsilon, robust=robust,
                        plot=plot, model=model, components=components,
                        background=background or [], background_weight=background_weight,

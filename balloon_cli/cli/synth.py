@@ -11,7 +11,7 @@ from rich.table import Table
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_USAGE
-from balloon_cli.synth import SCENES, get_scene, write_clip
+from balloon_cli.synth.scene import SCENES, get_scene
 
 
 def _names(text: str | None) -> tuple[str, ...] | None:
@@ -113,6 +113,8 @@ def synth(
                   TimeRemainingColumn(), console=console.err, transient=True,
                   disable=as_json or not console.err.is_terminal) as bar:
         task = bar.add_task(scene.name, total=frames)
+        from balloon_cli.synth.clip import write_clip  # numpy, OpenCV: only when rendering
+
         report = write_clip(output, truth, scene, frames,
                             progress=lambda done, total: bar.update(task, completed=done))
     data = report.to_dict()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.markup import escape
@@ -13,8 +14,10 @@ from rich.table import Table
 from balloon_cli import profile as profiles
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
-from balloon_cli.scoring.tune import (OBJECTIVES, PARAMETERS, SPLITS, Score, TuneError,
-                                      tune as run_tune)
+from balloon_cli.scoring.space import OBJECTIVES, PARAMETERS, SPLITS, TuneError
+
+if TYPE_CHECKING:
+    from balloon_cli.scoring.tune import Score
 
 
 @app.command()
@@ -68,6 +71,8 @@ def tune(
                                  param_hint="--objective")
     if split not in SPLITS:
         raise typer.BadParameter(f"must be one of {', '.join(SPLITS)}", param_hint="--split")
+    from balloon_cli.scoring.tune import tune as run_tune  # numpy, OpenCV: only when tuning
+
     base = profiles.load_named(profile)
     out = output or f"{base.name}-tuned"
     kwargs = dict(space=space or [], objective=objective, trials=trials, seed=seed,

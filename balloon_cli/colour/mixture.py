@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 
 from balloon_cli import profile as profiles
 from balloon_cli.colour.gaussian import MIN_SAMPLES, threshold_m2
-from balloon_cli.errors import FitError
+from balloon_cli.errors import FitError, missing_extra
 
 MAX_COMPONENTS = profiles.MAX_COMPONENTS
 MAX_TOTAL_COMPONENTS = profiles.MAX_TOTAL_COMPONENTS
@@ -228,8 +228,6 @@ def fit_mixture(ab: NDArray[np.floating], k: int | None = None, *,
     Raises:
         FitError: a bad K, too few samples or samples that are not finite.
     """
-    from sklearn.mixture import GaussianMixture  # imported here: slow to import
-
     ab = _check_samples(ab, what)
     if k is not None and not 1 <= k <= MAX_COMPONENTS:
         raise FitError(f"--components = {k} is invalid: must be 1 to {MAX_COMPONENTS} "
@@ -245,17 +243,42 @@ def fit_mixture(ab: NDArray[np.floating], k: int | None = None, *,
     for kk in tries:
         if kk > data.shape[0]:
             continue
-        gm = GaussianMixture(kk, covariance_type="full", reg_covar=QUANTISATION_VARIANCE,
-                             n_init=2, random_state=seed, max_iter=200).fit(data)
-        bic[kk] = float(gm.bic(data))
+        fit = _one_gaussian(data) if kk == 1 else _em(data, kk, seed)
+        bic[kk] = fit[3]
         if best is None or bic[kk] < bic[best[0]]:
-            best = (kk, gm)
+            best = (kk, fit)
     if best is None:
         raise FitError(f"too few {what} for {k} components")
-    gm = best[1]
-    return MixtureFit(np.asarray(gm.weights_, dtype=np.float64),
-                      np.asarray(gm.means_, dtype=np.float64),
-                      np.asarray(gm.covariances_, dtype=np.float64), bic, int(ab.shape[0]))
+    weights, means, covariances, _ = best[1]
+    return MixtureFit(weights, means, covariances, bic, int(ab.shape[0]))
+
+
+def _one_gaussian(data: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray, float]:
+    """K = 1 in closed form: what EM converges to in one step (the sample mean, the
+    maximum-likelihood covariance plus the quantisation variance on its diagonal, as
+    ``GaussianMixture(reg_covar=...)``), and its BIC (5 parameters). No scikit-learn."""
+    n = data.shape[0]
+    mean = data.mean(axis=0)
+    d = data - mean
+    cov = (d.T @ d) / n + QUANTISATION_VARIANCE * np.eye(2)
+    inv = np.linalg.inv(cov)
+    m2 = np.einsum("ni,ij,nj->n", d, inv, d)
+    log_l = float(-0.5 * (m2.sum() + n * (2 * math.log(2 * math.pi)
+                                          + math.log(np.linalg.det(cov)))))
+    return np.ones(1), mean[None, :], cov[None, :, :], -2 * log_l + 5 * math.log(n)
+
+
+def _em(data: NDArray[np.float64], k: int, seed: int) -> tuple[NDArray, NDArray, NDArray, float]:
+    """K >= 2 by EM (scikit-learn's ``GaussianMixture``, the ``[mixture]`` extra)."""
+    try:
+        from sklearn.mixture import GaussianMixture  # imported here: slow to import
+    except ImportError:
+        raise missing_extra(f"a {k}-component mixture (--model mixture)", "scikit-learn",
+                            "mixture") from None
+    gm = GaussianMixture(k, covariance_type="full", reg_covar=QUANTISATION_VARIANCE,
+                         n_init=2, random_state=seed, max_iter=200).fit(data)
+    return (np.asarray(gm.weights_, dtype=np.float64), np.asarray(gm.means_, dtype=np.float64),
+            np.asarray(gm.covariances_, dtype=np.float64), float(gm.bic(data)))
 
 
 def mixture_colour(ab: NDArray[np.floating], fit: MixtureFit, *, epsilon: float,

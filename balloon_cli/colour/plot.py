@@ -9,19 +9,33 @@ import numpy as np
 from numpy.typing import NDArray
 
 from balloon_cli.colour.gaussian import GaussianFit, ellipse_axes, threshold_m2
+from balloon_cli.errors import missing_extra
 
 #: At most this many dropped samples are drawn as crosses.
 MAX_DOTS = 20_000
 
 
-def new_figure():
-    """A headless (Agg) matplotlib Figure, 6.4 x 5.6 in at 100 dpi, constrained layout."""
-    import matplotlib
+def import_matplotlib():
+    """matplotlib, or the MissingExtra error that names the ``[plot]`` extra."""
+    try:
+        import matplotlib
+    except ImportError:
+        raise missing_extra("--plot", "matplotlib", "plot") from None
+    return matplotlib
+
+
+def new_figure(size: tuple[float, float] = (6.4, 5.6)):
+    """A headless (Agg) matplotlib Figure of `size` inches at 100 dpi, constrained layout.
+
+    Raises:
+        MissingExtra: matplotlib is not installed (the ``[plot]`` extra).
+    """
+    matplotlib = import_matplotlib()
 
     matplotlib.use("Agg", force=True)
     from matplotlib.figure import Figure
 
-    return Figure(figsize=(6.4, 5.6), dpi=100, layout="constrained")
+    return Figure(figsize=size, dpi=100, layout="constrained")
 
 
 def _ellipse(ax, mean, cov, scale: float, **kwargs) -> None:

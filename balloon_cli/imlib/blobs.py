@@ -40,8 +40,6 @@ from typing import Collection, Sequence
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import depth_first_order
 
 from balloon_cli._native import native as _native
 
@@ -441,6 +439,11 @@ def _span_order(ry: NDArray[np.int64], rl: NDArray[np.int64], rr: NDArray[np.int
     owner = np.repeat(np.arange(n), deg)
     t = np.arange(total) - indptr[owner]
     indices = np.where(t < na[owner], a0[owner] + t, b0[owner] + (t - na[owner]))
+    # scipy.sparse costs ~200 ms to import, and only this pure path (no compiled kernel)
+    # needs it: imported here, not with the module.
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import depth_first_order
+
     graph = csr_matrix((np.ones(total, dtype=np.float64), indices.astype(np.int32), indptr.astype(np.int32)), shape=(n, n))
     order, pred = depth_first_order(graph, start, directed=True, return_predecessors=True)
     return order.astype(np.int64), pred.astype(np.int64)

@@ -399,9 +399,8 @@ def _read_ahead(src: Any) -> Any:
     share one GIL, and on a small machine each hand-off of it costs about as much as the
     work it lets overlap, so the decoding thread only decodes (it needs the GIL once per
     frame) and frames come over in fours. Measured (benchmarks/bench_eval.py, 2 cores):
-    better than measuring in the decoding thread or in a third one on a still clip
-    (0.52 vs 0.44 of decode-only speed), a moving one (0.85 vs 0.56) and resized real
-    frames (0.51 vs 0.49).
+    better than measuring in the decoding thread or in a third one, and than resizing in
+    either (resized real frames: 0.52 of decode-only speed, against 0.44 and 0.48).
     """
     return src.read_ahead(batch=4)
 

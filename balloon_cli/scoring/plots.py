@@ -11,18 +11,14 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from balloon_cli.colour.plot import new_figure
 from balloon_cli.scoring.metrics import PRECISION_PX, Scores
 
 _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 
 def _figure(size=(7.2, 4.2)):
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=size, dpi=100, layout="constrained")
+    return new_figure(size)
 
 
 def _png(fig) -> bytes:

@@ -11,16 +11,6 @@ Example:
     ...     ...
 """
 
-from balloon_cli.synth.clip import (
-    TRUTH_COLUMNS,
-    ProgressCallback,
-    SynthReport,
-    default_truth_path,
-    is_sequence_path,
-    truth_row,
-    write_clip,
-)
-from balloon_cli.synth.render import Renderer, SceneObject, Truth
 from balloon_cli.synth.scene import (
     BACKGROUNDS,
     BALLOON_COLOURS,
@@ -32,6 +22,21 @@ from balloon_cli.synth.scene import (
     get_scene,
     scene_names,
 )
+
+# The renderer and the clip writer (numpy, OpenCV) load on first use, so that the scene
+# table (what `balloon synth --help` lists) costs nothing heavy.
+_LAZY = {"TRUTH_COLUMNS": "clip", "ProgressCallback": "clip", "SynthReport": "clip",
+         "default_truth_path": "clip", "is_sequence_path": "clip", "truth_row": "clip",
+         "write_clip": "clip", "Renderer": "render", "SceneObject": "render", "Truth": "render"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"balloon_cli.synth.{_LAZY[name]}"), name)
+    raise AttributeError(name)
+
 
 __all__ = [
     "BACKGROUNDS", "BALLOON_COLOURS", "OCCLUDER_KINDS", "SCENES", "SIZES", "TRUTH_COLUMNS",

@@ -140,12 +140,12 @@ def test_missing_file_and_usage_errors(cli):
 
 
 def test_ctrl_c_exits_130(cli, samples_csv: Path, monkeypatch):
-    import balloon_cli.cli.fit as fit_cli
+    import balloon_cli.colour.fit as fit_core   # the CLI imports it when a fit runs
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(fit_cli, "fit_files", interrupted)
+    monkeypatch.setattr(fit_core, "fit_files", interrupted)
     r = cli("fit", samples_csv)
     assert (r.exit_code, r.stderr.strip()) == (130, "balloon: error: interrupted")
 
