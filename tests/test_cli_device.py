@@ -139,8 +139,10 @@ def test_ctrl_c_keeps_every_complete_frame(cli, monkeypatch):
 
 def test_bad_side_is_refused_before_touching_the_camera(cli):
     r = cli("sample", "--side", "up", "--port", "emu://nicla")
-    assert (r.exit_code, r.stderr.strip()) == (
-        1, "balloon: error: --side 'up' is invalid (use left, center or right)")
+    assert r.exit_code == 2   # a bad option value: usage error, the choices named
+    assert r.stderr.strip().splitlines()[-1] == (
+        "Error: Invalid value for '--side': Value error, 'up' is not one of 'left', 'center', "
+        "'right'.")
 
 
 def test_emulate_serves_a_pty_until_ctrl_c(tmp_path: Path):

@@ -161,7 +161,7 @@ cdef class ChangedCells:
         self.t = <const uint8_t*> &table[0]
         if table.shape[0] != 65536:
             raise ValueError("expected the 65,536-entry A/B table")
-        # One reordered copy per table (eval builds a ChangedCells per run; ~130 us each).
+        # One reordered copy per table (eval builds a ChangedCells per run).
         self.tm_obj = _morton_table(self.table_obj, self.t)
         cdef const uint16_t[::1] tmv = self.tm_obj
         self.tm = &tmv[0]
@@ -269,7 +269,7 @@ cdef class TupleGrid:
     portable decisions read, with a and b as floats: the decisions only ever compute
     ``a - mean`` with a float mean, so an integer-valued float gives the same result
     while the compiled decisions read it without converting an int each time (the
-    confidence grid update: 21 -> 8 us).
+    confidence grid update gets about 2.5x faster: README, Speed).
 
     Immutable, so that a cell whose values did not change keeps the previous result's
     tuple, and a row with no change its row tuple: a still background costs no new

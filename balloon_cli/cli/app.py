@@ -16,8 +16,19 @@ from balloon_cli.cli import console
 from balloon_cli.errors import EXIT_ERROR, EXIT_INTERRUPTED, BalloonError
 
 
+#: ``balloon --help`` lists the commands in the order of the workflow, then the rest.
+WORKFLOW = ("gains", "sample", "fit", "flash", "eval", "monitor", "record", "tune", "sim",
+            "synth", "ports", "emulate", "profile", "doctor")
+
+
 class _FunnelGroup(TyperGroup):
-    """Turns library errors and Ctrl-C into one line and an exit code."""
+    """Turns library errors and Ctrl-C into one line and an exit code; lists the commands
+    in workflow order."""
+
+    def list_commands(self, ctx):  # type: ignore[override]
+        names = super().list_commands(ctx)
+        rank = {n: i for i, n in enumerate(WORKFLOW)}
+        return sorted(names, key=lambda n: (rank.get(n, len(WORKFLOW)), n))
 
     def invoke(self, ctx):  # type: ignore[override]
         try:
@@ -35,7 +46,7 @@ app = typer.Typer(
     name="balloon",
     help="Calibrate, deploy and score a colour-balloon tracker for the Arduino Nicla Vision.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},

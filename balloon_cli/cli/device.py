@@ -6,12 +6,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from typing import Literal
+
 import typer
 from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from balloon_cli import profile as profiles
+
+#: --side: the seed's three sampling blocks (firmware.sample.SIDES).
+Side = Literal["left", "center", "right"]
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 
@@ -93,8 +98,7 @@ def gains(
 
 @app.command()
 def sample(
-    side: str = typer.Option(..., "--side", help="Where the balloon is held: left, center or "
-                                                 "right."),
+    side: Side = typer.Option(..., "--side", help="Where the balloon is held."),
     output: Path = typer.Option(None, "-o", "--output", help="CSV to write [default: "
                                                              "samples-SIDE.csv]."),
     profile: str = typer.Option(None, "--profile", help="Use this profile's frame size and "

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Literal, TYPE_CHECKING
 
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -22,6 +22,8 @@ if TYPE_CHECKING:
     from balloon_cli.scoring.metrics import Scores
 
 COMPARE_CHOICES = ("legacy",)
+
+Compare = Literal["legacy"]
 
 
 def _fmt(v: float | None, unit: str = " px") -> str:
@@ -193,8 +195,8 @@ def eval_(
     fail_under: list[str] = typer.Option(None, "--fail-under", metavar="METRIC=VALUE",
                                          help="Exit 3 when a score is below VALUE "
                                          f"(repeatable; {', '.join(FAIL_UNDER_METRICS)})."),
-    compare: str = typer.Option(None, "--compare", metavar="legacy",
-                                help="Run the clip again with legacy = true and show both."),
+    compare: Compare = typer.Option(None, "--compare",
+                                    help="Run the clip again with legacy = true and show both."),
     float32: bool = typer.Option(False, "--float32", help="Decide in single precision, as "
                                  "the Nicla's MicroPython does (slower)."),
 ) -> None:
@@ -205,9 +207,6 @@ def eval_(
     20 px, success AUC, recall, false-lock rate, target switches, re-acquisition
     time and MOTA (see balloon_cli.scoring.metrics for the rules).
     """
-    if compare is not None and compare not in COMPARE_CHOICES:
-        raise _usage(f"--compare: unknown value {compare!r} "
-                     f"(valid: {', '.join(COMPARE_CHOICES)})")
     limits = _parse_fail_under(fail_under or [])
     if not (math.isfinite(margin) and margin >= 0):
         raise _usage(f"--margin must be >= 0 pixels, got {margin:g}")

@@ -5,12 +5,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from typing import Literal
+
 import typer
 from rich.markup import escape
 from rich.table import Table
 
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
+
+Model = Literal["gaussian", "mixture"]   # profile.COLOUR_MODELS
 
 
 @app.command()
@@ -27,8 +31,8 @@ def fit(
     robust: bool = typer.Option(False, "--robust", help="Drop outliers (iterative chi-square "
                                                         "trimming) and report them."),
     plot: Path = typer.Option(None, "--plot", help="Write a PNG of the samples and the model."),
-    model: str = typer.Option("gaussian", "--model",
-                              help="Colour model: gaussian (the seed's) or mixture (EM)."),
+    model: Model = typer.Option("gaussian", "--model",
+                                help="Colour model: gaussian (the seed's) or mixture (EM)."),
     components: int = typer.Option(None, "--components", "-k", min=1, max=3,
                                    help="Mixture components K [default: chosen by BIC]."),
     background: list[Path] = typer.Option(None, "--background",

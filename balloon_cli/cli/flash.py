@@ -203,8 +203,10 @@ def sim(
                                                         "profile instead of a SCRIPT."),
     fps: float = typer.Option(None, "--fps", min=0.1, help="The video's frame rate in camera "
                                                            "time (default: the file's, else 30)."),
-    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary after the "
-                                                       "script's output (on stderr)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON report on stdout "
+                                                       "instead of the script's output: "
+                                                       "every line it printed is in it, with "
+                                                       "the source frame it was printed at."),
 ) -> None:
     """Run a camera script on video frames in the emulator (no camera, no serial link) and
     print what it prints."""
@@ -220,8 +222,9 @@ def sim(
         raise _usage("missing SCRIPT: pass SCRIPT VIDEO, or --profile P VIDEO")
 
     def on_output(text: str) -> None:
-        sys.stdout.write(text)
-        sys.stdout.flush()
+        if not as_json:  # with --json, the lines are in the JSON (each with its frame)
+            sys.stdout.write(text)
+            sys.stdout.flush()
 
     result = run_sim(script, video, frames=frames, profile=profile, fps=fps, on_output=on_output)
     summary = {"stopped": result.stopped, "snapshots": result.snapshots,
@@ -231,7 +234,7 @@ def sim(
                "lines": [{"text": line.text, "source_frame": line.source_frame,
                           "snapshots": line.snapshots} for line in result.lines]}
     if as_json:
-        console.err.print_json(json.dumps(summary))
+        console.out.print_json(json.dumps(summary))
     else:
         console.err.print(f"sim: {result.snapshots} snapshots in {result.seconds:.2f} s "
                            f"({result.fps:.1f}/s), {result.camera_ms / 1000:.1f} s of camera "

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from typing import Literal
+
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
@@ -11,7 +13,11 @@ from rich.table import Table
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 from balloon_cli.errors import EXIT_USAGE
-from balloon_cli.synth.scene import SCENES, get_scene
+from balloon_cli.synth.scene import BACKGROUNDS, BALLOON_COLOURS, SCENES, get_scene
+
+Background = Literal[BACKGROUNDS]           # synth.scene.BACKGROUNDS
+Colour = Literal[BALLOON_COLOURS]           # synth.scene.BALLOON_COLOURS
+SceneName = Literal[tuple(SCENES)]          # the named scenes
 
 
 def _names(text: str | None) -> tuple[str, ...] | None:
@@ -38,18 +44,17 @@ def synth(
     truth: str = typer.Option(None, "--truth",
                               help="Truth CSV [default: beside the output, clip.mp4 -> "
                                    "clip.csv, DIR/ -> DIR.csv]."),
-    scene_name: str = typer.Option("clean", "--scene",
-                                   help="Named scene (see --list-scenes)."),
+    scene_name: SceneName = typer.Option("clean", "--scene",
+                                         help="Named scene (see --list-scenes)."),
     list_scenes: bool = typer.Option(False, "--list-scenes", help="List the named scenes "
                                                                   "and exit."),
     seed: int = typer.Option(None, "--seed", min=0, help="Random seed [default: the scene's]."),
     frames: int = typer.Option(300, "--frames", min=1, help="Number of frames."),
     size: str = typer.Option(None, "--size", help="QVGA (320x240, default) or HQVGA (240x160)."),
     fps: float = typer.Option(None, "--fps", help="Frames per second [default: 25]."),
-    background: str = typer.Option(None, "--background",
-                                   help="arena, white-wall or plain."),
+    background: Background = typer.Option(None, "--background", help="The backdrop."),
     clutter: float = typer.Option(None, "--clutter", help="Background clutter, 0..2."),
-    colour: str = typer.Option(None, "--colour", help="Target colour: green, purple, red, blue."),
+    colour: Colour = typer.Option(None, "--colour", help="Target colour."),
     target_size: float = typer.Option(None, "--target-size",
                                       help="Target radius as a share of the frame height."),
     motion: float = typer.Option(None, "--motion", help="Wandering amplitude, 0 (still)..2."),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Literal, TYPE_CHECKING
 
 import typer
 from rich.markup import escape
@@ -14,7 +14,10 @@ from rich.table import Table
 from balloon_cli import profile as profiles
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
-from balloon_cli.scoring.space import OBJECTIVES, PARAMETERS, SPLITS, TuneError
+from balloon_cli.scoring.space import PARAMETERS, TuneError
+
+Objective = Literal["hits-2fl", "auc"]       # scoring.space.OBJECTIVES
+Split = Literal["scene", "interleaved"]      # scoring.space.SPLITS
 
 if TYPE_CHECKING:
     from balloon_cli.scoring.tune import Score
@@ -30,12 +33,12 @@ def tune(
     space: list[str] = typer.Option(None, "--space", help="NAME=LO:HI to search; repeatable. "
                                     "Names: " + ", ".join(PARAMETERS) + " [default: all but "
                                     "elongation_max]."),
-    objective: str = typer.Option("hits-2fl", "--objective",
+    objective: Objective = typer.Option("hits-2fl", "--objective",
                                   help="hits-2fl (hits - 2 x false locks) or auc (success "
                                        "AUC)."),
     trials: int = typer.Option(64, "--trials", min=0, help="Random trials besides the base."),
     seed: int = typer.Option(0, "--seed", help="Search and EM seed."),
-    split: str = typer.Option("scene", "--split",
+    split: Split = typer.Option("scene", "--split",
                               help="scene: leave one scene out (tune on the others, score "
                                    "it; the honest test) | interleaved: hold out every n-th "
                                    "frame (seconds from tuning frames: not a test of "
@@ -66,11 +69,6 @@ def tune(
 ) -> None:
     """Search sensitivity, decay, epsilon, mixture K, background weight, near boost and shape
     limits to maximise an objective on the tuning frames; report held-out scores beside it."""
-    if objective not in OBJECTIVES:
-        raise typer.BadParameter(f"must be one of {', '.join(OBJECTIVES)}",
-                                 param_hint="--objective")
-    if split not in SPLITS:
-        raise typer.BadParameter(f"must be one of {', '.join(SPLITS)}", param_hint="--split")
     from balloon_cli.scoring.tune import tune as run_tune  # numpy, OpenCV: only when tuning
 
     base = profiles.load_named(profile)

@@ -96,8 +96,8 @@ class FrameResult:
 
 def build(cls: type[_T], **fields: object) -> _T:
     """``cls(**fields)`` for a frozen dataclass of this module, without its generated
-    ``__init__``, which sets each field through ``object.__setattr__`` (FrameResult: ~3.7
-    vs ~0.8 us, once per frame of ``balloon eval``). Every field must be given.
+    ``__init__``, which sets each field through ``object.__setattr__`` (several times
+    slower, once per frame of ``balloon eval``; README, Speed). Every field must be given.
 
     Raises:
         TypeError: for missing or unknown fields.

@@ -157,7 +157,7 @@ def test_each_printed_line_says_which_frame_the_script_was_looking_at(cli, tmp_p
     r = cli("sim", script, disc_mp4, "--frames", "3", "--json")
     import json
 
-    data = json.loads(r.stderr)
+    data = json.loads(r.stdout)   # the only thing on stdout: the script's lines are in it
     assert [x["source_frame"] for x in data["lines"]] == [2, 3, 4]
     assert data["lines"][0]["text"].startswith("mean ")
 

@@ -153,7 +153,6 @@ def _usage_line(r):
                               "e.g. precision20=0.8")),
     (["--fail-under", "auc=high"], ("balloon: error: --fail-under auc='high': the limit must "
                                    "be a number")),
-    (["--compare", "v2"], "balloon: error: --compare: unknown value 'v2' (valid: legacy)"),
     (["--margin", "-1"], "balloon: error: --margin must be >= 0 pixels, got -1"),
 ])
 def test_usage_errors(cli, clip, truth, args, line):

@@ -1,0 +1,66 @@
+"""CLI conventions: closed sets are choices (shown in the help; a bad value is a usage
+error, exit 2, naming the option), commands in workflow order, shell completion, and
+--json on stdout."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from balloon_cli.cli.app import WORKFLOW
+
+
+@pytest.mark.parametrize("args, option, choices", [
+    (["sample", "--side", "middle"], "--side", "'left', 'center', 'right'"),
+    (["fit", "x.csv", "--model", "svm"], "--model", "'gaussian', 'mixture'"),
+    (["tune", "d", "--truth", "t.csv", "--profile", "p", "--objective", "f1"], "--objective",
+     "'hits-2fl', 'auc'"),
+    (["tune", "d", "--truth", "t.csv", "--profile", "p", "--split", "random"], "--split",
+     "'scene', 'interleaved'"),
+    (["eval", "v.mp4", "--profile", "p", "--compare", "v2"], "--compare", "'legacy'"),
+    (["synth", "-o", "c.mp4", "--colour", "pink"], "--colour",
+     "'green', 'purple', 'red', 'blue'"),
+    (["synth", "-o", "c.mp4", "--background", "moon"], "--background",
+     "'arena', 'white-wall', 'plain'"),
+])
+def test_a_bad_choice_exits_2_naming_the_option_and_the_choices(cli, args, option, choices):
+    r = cli(*args)
+    assert r.exit_code == 2
+    last = r.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"Error: Invalid value for '{option}'") and choices in last
+    help_text = cli(args[0], "--help").stdout
+    assert f"<{choices.replace(chr(39), '').replace(', ', '|')}>" in help_text
+
+
+@pytest.mark.parametrize("args", [
+    ["sample", "--frames", "-1"], ["eval", "v.mp4", "--profile", "p", "--stride", "x"],
+    ["tune", "d", "--truth", "t", "--profile", "p", "--trials", "-2"],
+    ["fit", "x.csv", "--components", "9"], ["synth", "-o", "c.mp4", "--frames", "0"],
+])
+def test_bad_numbers_exit_2(cli, args):
+    assert cli(*args).exit_code == 2
+
+
+def test_commands_are_listed_in_workflow_order_with_completion(cli):
+    out = cli("--help").stdout
+    listed = [line.split()[0] for line in out.split("Commands:", 1)[1].splitlines()
+              if line.startswith("  ") and line.split()]
+    assert listed == [c for c in WORKFLOW if c in listed]
+    assert listed[:5] == ["gains", "sample", "fit", "flash", "eval"]
+    assert "--install-completion" in out
+
+
+def test_sim_json_is_the_only_thing_on_stdout(cli, tmp_path):
+    from balloon_cli.synth import get_scene, write_clip
+
+    clip = tmp_path / "c.mp4"
+    write_clip(clip, None, get_scene("clean"), 5)
+    script = tmp_path / "s.py"
+    script.write_text("import sensor\nsensor.reset()\nsensor.set_pixformat(sensor.RGB565)\n"
+                      "sensor.set_framesize(sensor.QQVGA)\nfor i in range(3):\n"
+                      "    sensor.snapshot()\n    print('line', i)\n", encoding="utf-8")
+    r = cli("sim", script, clip, "--json")
+    assert r.exit_code == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert [x["text"] for x in data["lines"]] == ["line 0", "line 1", "line 2"]
