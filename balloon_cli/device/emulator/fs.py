@@ -82,6 +82,7 @@ class FlashFS:
     def write_bytes(self, path: str, data: bytes) -> None:
         with self._lock:
             path = self.abspath(ROOT, path)
+            self._creating(path)
             if posixpath.dirname(path) not in self._dirs or path in self._dirs:
                 raise oserror(errno.ENOENT if path not in self._dirs else errno.EISDIR)
             self._files[path] = bytes(data)
@@ -91,6 +92,20 @@ class FlashFS:
         path = self.abspath(ROOT, path)
         with self._lock:
             return path in self._files or path in self._dirs
+
+    # -- the one checked mapping ----------------------------------------------------------------
+    @staticmethod
+    def inside(path: str) -> bool:
+        """True for ``/flash`` and the paths under it (normalised absolute paths): the only
+        storage the board has; ``/`` holds nothing but that mount."""
+        return path == ROOT or path.startswith(ROOT + "/")
+
+    @staticmethod
+    def _creating(path: str) -> None:
+        """Refuse to create `path` outside ``/flash``: directly in ``/`` MicroPython's VFS
+        raises ENODEV (no filesystem is mounted there); deeper, nothing exists (ENOENT)."""
+        if not FlashFS.inside(path):
+            raise oserror(errno.ENODEV if posixpath.dirname(path) == "/" else errno.ENOENT)
 
     # -- the os-module operations -------------------------------------------------------------
     @staticmethod
@@ -120,6 +135,8 @@ class FlashFS:
 
     def remove(self, path: str) -> None:
         with self._lock:
+            if not self.inside(path):
+                raise oserror(errno.ENOENT if path != "/" else errno.EISDIR)
             if path in self._dirs:
                 raise oserror(errno.EISDIR)
             if path not in self._files:
@@ -130,8 +147,12 @@ class FlashFS:
     def rename(self, src: str, dst: str) -> None:
         """FAT semantics: the destination must not exist (EEXIST)."""
         with self._lock:
-            if src not in self._files and src not in self._dirs or src in ("/", ROOT):
+            if not self.inside(src) or src == ROOT or (
+                    src not in self._files and src not in self._dirs):
                 raise oserror(errno.ENOENT)
+            self._creating(dst)
+            if dst == ROOT or dst.startswith(src + "/"):
+                raise oserror(errno.EINVAL)
             if dst in self._files or dst in self._dirs:
                 raise oserror(errno.EEXIST)
             if posixpath.dirname(dst) not in self._dirs:
@@ -154,6 +175,7 @@ class FlashFS:
         with self._lock:
             if path in self._dirs or path in self._files:
                 raise oserror(errno.EEXIST)
+            self._creating(path)
             if posixpath.dirname(path) not in self._dirs:
                 raise oserror(errno.ENOENT)
             self._dirs.add(path)
@@ -162,7 +184,7 @@ class FlashFS:
 
     def rmdir(self, path: str) -> None:
         with self._lock:
-            if path not in self._dirs or path in ("/", ROOT):
+            if not self.inside(path) or path not in self._dirs or path == ROOT:
                 raise oserror(errno.ENOENT if path not in self._files else errno.ENOTDIR)
             if self.listdir(path):
                 raise oserror(errno.EACCES)
@@ -188,6 +210,8 @@ class FlashFS:
             exists = path in self._files
             if "r" in kind and not exists:
                 raise oserror(errno.ENOENT)
+            if not exists:
+                self._creating(path)
             if "x" in kind and exists:
                 raise oserror(errno.EEXIST)
             if not exists and posixpath.dirname(path) not in self._dirs:
@@ -218,8 +242,20 @@ class FlashFS:
             self._load_mirror(self._mirror)
 
     def _host(self, path: str) -> str:
+        """The host file of ``/flash/...`` `path` inside the mirror directory, never outside it
+        (no ``..`` or ``.`` part, and no symbolic link on the way that leads out)."""
         assert self._mirror is not None
-        return os.path.join(self._mirror, *path[len(ROOT):].strip("/").split("/"))
+        if not self.inside(path):
+            raise oserror(errno.ENOENT)
+        parts = [p for p in path[len(ROOT):].split("/") if p]
+        if any(p in (".", "..") for p in parts):
+            raise oserror(errno.ENOENT)
+        host = os.path.join(self._mirror, *parts)
+        root = os.path.realpath(self._mirror)
+        real = os.path.realpath(host)
+        if real != root and not real.startswith(root + os.sep):
+            raise oserror(errno.EACCES)
+        return host
 
     def _sync(self, path: str, removed: bool = False) -> None:
         if self._mirror is None or not path.startswith(ROOT + "/"):
@@ -232,11 +268,15 @@ class FlashFS:
                 f.write(self._files[path])
 
     def _load_mirror(self, root: str) -> None:
+        # Symbolic links are left out: they could show the camera files outside the directory.
         for dirpath, dirnames, filenames in os.walk(root):
+            dirnames[:] = [d for d in dirnames if not os.path.islink(os.path.join(dirpath, d))]
             rel = os.path.relpath(dirpath, root)
             base = ROOT if rel == "." else f"{ROOT}/{rel.replace(os.sep, '/')}"
             self._dirs.add(base)
             for name in filenames:
+                if os.path.islink(os.path.join(dirpath, name)):
+                    continue
                 with open(os.path.join(dirpath, name), "rb") as f:
                     self._files[f"{base}/{name}"] = f.read()
 
