@@ -37,9 +37,10 @@ def main(argv: list[str]) -> int:
         stale.unlink(missing_ok=True)  # every run starts from the seed's defaults
 
     _step("0. make the camera's view: a balloon held still in front of it, and a test scene")
+    # --force: a second run of the demo replaces what the first one wrote (the output rule)
     _balloon("synth", "-o", str(held), "--scene", "clean", "--motion", "0", "--fast-moves", "0",
-             "--frames", "60", "--seed", "7")
-    _balloon("synth", "-o", str(scene), "--scene", "occlusion", "--frames", "150")
+             "--frames", "60", "--seed", "7", "--force")
+    _balloon("synth", "-o", str(scene), "--scene", "occlusion", "--frames", "150", "--force")
     held_port = f"emu://nicla?video={held}"
 
     _step("1. gains: let AWB/AE settle on the (emulated) camera and store the registers")
@@ -51,7 +52,7 @@ def main(argv: list[str]) -> int:
 
     _step("3. fit the colour model into the profile (only [colour] changes)")
     _balloon("fit", str(samples), "-o", str(profile), "--name", "green", "--robust",
-             "--plot", str(plot))
+             "--plot", str(plot), "--force")
 
     _step("4. render main.py from the profile, flash it to the camera, check that it runs")
     camera = f"emu://nicla?video={scene}&flash={out / 'flash'}"  # /flash kept between commands
@@ -62,7 +63,8 @@ def main(argv: list[str]) -> int:
 
     _step("6. run the same detector offline on the same scene and score it against the truth")
     _balloon("eval", str(scene), "--profile", str(profile), "--truth", str(out / "scene.csv"),
-             "--compare", "legacy", "--csv", str(out / "eval.csv"), "--plot", str(out / "plots"))
+             "--compare", "legacy", "--csv", str(out / "eval.csv"), "--plot", str(out / "plots"),
+             "--force")
 
     print(f"\ndemo finished in {time.perf_counter() - started:.1f} s; files in {out}/ "
           f"(the fit: {plot}; the scores: {out / 'plots'}/)")

@@ -90,3 +90,63 @@ def _fsync_dir(directory: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.abspath(a) == os.path.abspath(b)
+
+
+def check_outputs(outputs: dict[str, str | os.PathLike[str] | None],
+                  inputs: list[str | os.PathLike[str] | None] = (), *, force: bool = False,
+                  directories: tuple[str, ...] = (), replaceable: tuple[str, ...] = (),
+                  makes_parent: tuple[str, ...] = ()) -> None:
+    """The output rule of every command that writes, checked before any work starts.
+
+    Args:
+        outputs: option name (``--csv``) -> the path it writes (None: not given).
+        inputs: the files the command reads (None entries are skipped).
+        force: an existing output may be replaced.
+        directories: options whose path is a directory of files (``--plot DIR``).
+        replaceable: options that update their file by design (``fit -o`` on an existing
+            profile): existing is fine without `force`, being an input is not.
+        makes_parent: options whose writer creates the parent directory (``./profiles``).
+
+    Raises:
+        OutputError: an output that is an input (the same path, or the same file by inode),
+            two options naming the same file, an existing output without `force`, a
+            directory where a file goes (or a file where a directory goes), or a parent
+            directory that does not exist. The message names the option and the fix.
+    """
+    seen: dict[Path, str] = {}
+    ins = [Path(p) for p in inputs if p is not None]
+    for option, value in outputs.items():
+        if value is None:
+            continue
+        path = Path(value)
+        for inp in ins:
+            if _same(path, inp):
+                raise OutputError(f"{option} {path} is an input of this command: refusing to "
+                                  f"overwrite it", hint="write to another file")
+        for other_path, other in seen.items():
+            if _same(path, other_path):
+                raise OutputError(f"{option} and {other} both name {path}",
+                                  hint="give each output its own file")
+        seen[path] = option
+        if option in directories:
+            if path.exists() and not path.is_dir():
+                raise OutputError(f"{option} {path} is a file, not a directory",
+                                  hint="pass a directory (it is created if missing)")
+            continue
+        if path.is_dir():
+            raise OutputError(f"{option} {path} is a directory", hint="pass a file name")
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir() and option not in makes_parent:
+            raise OutputError(f"{option} {path}: the directory {parent} does not exist",
+                              hint="create it first")
+        if path.exists() and not force and option not in replaceable:
+            raise OutputError(f"{option} {path} exists", hint="pass --force to replace it")

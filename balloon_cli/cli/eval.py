@@ -14,7 +14,7 @@ from rich.table import Table
 
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
-from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE
+from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE, BalloonError
 from balloon_cli.scoring.metric_names import FAIL_UNDER_METRICS
 
 if TYPE_CHECKING:
@@ -104,6 +104,24 @@ def _render(report: EvalReport) -> None:
     if report.plot_paths:
         table.add_row("plots", str(Path(report.plot_paths[0]).parent), *pad)
     console.out.print(table)
+
+
+def _check_outputs(video: str, profile: str, truth: Path | None, csv_path: Path | None,
+                   out: Path | None, plot: Path | None, force: bool) -> None:
+    """The output rule (README): before any frame is read."""
+    from balloon_cli import profile as profiles
+    from balloon_cli.fsio import check_outputs
+    from balloon_cli.scoring.eval import PLOT_FILES
+
+    try:
+        profile_path = profiles.resolve(profile)
+    except BalloonError:
+        profile_path = None     # evaluate() says why, in its own words
+    outputs: dict[str, Path | None] = {"--csv": csv_path, "--out": out, "--plot": plot}
+    if plot is not None and plot.is_dir():  # the plots it would replace
+        outputs.update({f"--plot ({name})": plot / name for name in PLOT_FILES})
+    check_outputs(outputs, [Path(video), profile_path, truth], force=force,
+                  directories=("--plot",))
 
 
 def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
@@ -199,6 +217,8 @@ def eval_(
                                     help="Run the clip again with legacy = true and show both."),
     float32: bool = typer.Option(False, "--float32", help="Decide in single precision, as "
                                  "the Nicla's MicroPython does (slower)."),
+    force: bool = typer.Option(False, "--force", help="Replace existing --csv/--out/--plot "
+                                                      "files."),
 ) -> None:
     """Run the camera's detector offline, frame by frame, and summarise the track.
 
@@ -215,6 +235,8 @@ def eval_(
         if value is not None and value != {} and truth is None:
             raise _usage(f"{flag} needs --truth FILE")
     from balloon_cli.truth.boxes import is_boxes_file
+
+    _check_outputs(video, profile, truth, csv_path, out, plot, force)
 
     if truth is not None and is_boxes_file(truth):
         for flag, value in (("--csv", csv_path), ("--out", out), ("--plot", plot),

@@ -50,6 +50,7 @@ def fit(
     holdout_every: int = typer.Option(0, "--holdout-every", min=0,
                                       help="Leave every n-th labelled frame out (for "
                                            "held-out scoring) [default: use all]."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --plot file."),
     strict: bool = typer.Option(False, "--strict", help="Treat a warning (grey passes, two "
                                                          "clusters, too few samples) as an "
                                                          "error: exit 1, write nothing."),
@@ -62,7 +63,14 @@ def fit(
     if not files and frames is None:
         raise typer.BadParameter("give sample files, or --frames DIR --boxes FILE",
                                  param_hint="'FILES...'")
-    from balloon_cli.colour.fit import fit_files  # numpy, scipy: only when fitting
+    from balloon_cli.colour.fit import fit_files, fit_target  # numpy, scipy: when fitting
+    from balloon_cli.fsio import check_outputs
+
+    target = fit_target(files or [], output, frames=frames, label=label)
+    # -o updates the profile by design ([colour] only); it must not be one of the inputs
+    check_outputs({"--plot": plot, "-o": target},
+                  [*(files or []), *(background or []), boxes, frames], force=force,
+                  replaceable=("-o",), makes_parent=("-o",))
 
     report = fit_files(files or [], output=output, name=name, epsilon=epsilon, robust=robust,
                        plot=plot, model=model, components=components,

@@ -83,6 +83,8 @@ def synth(
                                          help="Slow brightness drift amplitude, 0 (off)..0.5."),
     noise: float = typer.Option(None, "--noise", help="Sensor noise sigma, 8-bit counts "
                                                       "(0 = off)."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing clip or truth "
+                                                      "file."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
     """Render a synthetic clip of a foil balloon with exact per-frame truth.
@@ -107,6 +109,12 @@ def synth(
         console.error("missing option '-o' / '--output' (a .mp4 file or a DIR/ for PNG "
                        "frames)")
         raise typer.Exit(EXIT_USAGE)
+    from balloon_cli.fsio import check_outputs
+    from balloon_cli.synth.clip import default_truth_path, is_sequence_path
+
+    frames_dir = is_sequence_path(output)
+    check_outputs({"-o": output, "--truth": truth or default_truth_path(output)}, force=force,
+                  directories=("-o",) if frames_dir else ())
     scene = get_scene(
         scene_name, seed=seed, size=size.upper() if size else None, fps=fps,
         background=background, clutter=clutter, target_colour=colour, target_size=target_size,

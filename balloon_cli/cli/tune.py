@@ -64,15 +64,21 @@ def tune(
     top: int = typer.Option(10, "--top", min=1, help="Trials shown in the table."),
     force: bool = typer.Option(False, "--force", help="Write the tuned profile even when it "
                                                        "scores below the base profile on "
-                                                       "held-out frames."),
+                                                       "held-out frames, and replace existing "
+                                                       "-o/--table/--plot files."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
     """Search sensitivity, decay, epsilon, mixture K, background weight, near boost and shape
     limits to maximise an objective on the tuning frames; report held-out scores beside it."""
     from balloon_cli.scoring.tune import tune as run_tune  # numpy, OpenCV: only when tuning
 
+    from balloon_cli.fsio import check_outputs
+
     base = profiles.load_named(profile)
     out = output or f"{base.name}-tuned"
+    check_outputs({"-o": profiles.resolve(out, for_writing=True), "--table": table_path,
+                   "--plot": plot}, [*sources, *truth, profiles.resolve(profile)], force=force,
+                  makes_parent=("-o",))
     kwargs = dict(space=space or [], objective=objective, trials=trials, seed=seed,
                   split=split, scene_gap=scene_gap, force=force,
                   holdout_every=holdout_every, label=label, repeats=repeats, workers=workers,

@@ -281,6 +281,14 @@ def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
     return base.with_colour(fitted.colour)
 
 
+def fit_target(paths: Sequence[str | os.PathLike[str]], output: str | None, *,
+               frames: str | os.PathLike[str] | None = None, label: str = "green") -> Path:
+    """The profile file `balloon fit` writes: `output`, else the first sample file's stem
+    (with only `frames`: the label), as a ``--profile`` name or path."""
+    stem = label if frames is not None and not paths else Path(os.fspath(paths[0])).stem
+    return profiles.resolve(output if output else stem, for_writing=True)
+
+
 def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = None,
               name: str | None = None, epsilon: float | None = None, robust: bool = False,
               plot: str | os.PathLike[str] | None = None, model: str = "gaussian",
@@ -321,8 +329,7 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
     if frames is None and not paths:
         raise FitError("no sample files", hint="balloon fit SAMPLES.csv, or --frames DIR "
                                                "--boxes labels.csv")
-    stem = label if frames is not None and not paths else Path(os.fspath(paths[0])).stem
-    target = profiles.resolve(output if output else stem, for_writing=True)
+    target = fit_target(paths, output, frames=frames, label=label)
     existing_text: str | None = None
     if target.exists():
         existing = profiles.load(target)  # an invalid profile is reported, never overwritten
