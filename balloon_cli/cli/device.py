@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from typing import Literal
@@ -123,6 +124,11 @@ def sample(
         raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
     base = _load_or_default(profile)
     path = output or Path(f"samples-{side}.csv")
+    if path.is_dir():
+        raise SampleError(f"-o {path} is a directory", hint="pass a CSV file name")
+    if append and force:
+        raise SampleError("--append and --force contradict each other",
+                          hint="--append adds to the CSV, --force replaces it: pick one")
     recorder = CsvRecorder(path, append=append, overwrite=force, legacy_text=legacy_text)
     interrupted = None
     progress = Progress(TextColumn("sampling {task.fields[side]}"), BarColumn(),
@@ -195,13 +201,22 @@ def emulate(
     import time
 
     from balloon_cli.device.emulator import serve_pty
-    from balloon_cli.errors import VideoError
+    from balloon_cli.errors import OutputError, VideoError
 
     if video is not None and "%" not in str(video) and not video.exists():
         raise VideoError(f"{video}: no such file", hint="pass a video file or an image "
                                                         "pattern such as frames/image_%04d.jpg")
-    server = serve_pty(str(video) if video else None, fps=fps, realtime=realtime,
-                       flash_dir=str(flash) if flash else None)
+    if flash is not None and (flash.exists() and not flash.is_dir()):
+        raise OutputError(f"--flash {flash} is a file, not a directory",
+                          hint="pass a directory for the camera's /flash (created if missing)")
+    if flash is not None and flash.is_dir() and not os.access(flash, os.W_OK | os.X_OK):
+        raise OutputError(f"--flash {flash} is not writable", hint="pass a directory you can "
+                                                                    "write to")
+    try:
+        server = serve_pty(str(video) if video else None, fps=fps, realtime=realtime,
+                           flash_dir=str(flash) if flash else None)
+    except ValueError as exc:   # the emulator cannot read the video
+        raise VideoError(str(exc)) from None
     console.out.print(server.path, markup=False)
     console.err.print(f"emulated Nicla Vision on {server.path} (serial "
                        f"{server.board.serial_number}); Ctrl-C stops it", markup=False)

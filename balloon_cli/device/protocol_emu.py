@@ -20,6 +20,7 @@ URL options (all optional):
 
 from __future__ import annotations
 
+import math
 import re
 import time
 import urllib.parse
@@ -54,7 +55,12 @@ def parse_url(url: str) -> dict:
             raise SerialException(f"{_USAGE}: unknown option {key!r}; valid options: {', '.join(sorted(_KNOWN))}")
         try:
             if key in _FLOAT_OPTIONS:
-                options[key] = float(value)
+                number = float(value)
+                # fps a positive rate; drop/corrupt/garbage probabilities in [0, 1]
+                if not math.isfinite(number) or (number <= 0 if key == "fps" else
+                                                  not 0 <= number <= 1):
+                    raise ValueError(value)
+                options[key] = number
             elif key in _INT_OPTIONS:
                 options[key] = int(value)
             elif key == "pid":

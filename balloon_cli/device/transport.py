@@ -143,6 +143,15 @@ class Transport(FilesystemOps):
             raise ConnectionLost(f"lost the connection to the camera: {exc}",
                                  "check the USB cable; after a reset, reconnect") from None
 
+    def _waiting(self, what: str) -> int:
+        """``port.in_waiting``, with a dropped link turned into :class:`ConnectionLost`."""
+        try:
+            return self.port.in_waiting
+        except (serial.SerialException, OSError) as exc:
+            self.in_raw_repl = False
+            raise ConnectionLost(f"lost the connection to the camera while waiting for {what}: "
+                                 f"{exc}", "check the USB cable; after a reset, reconnect") from None
+
     def _fill(self, deadline: float, what: str, timeout: float) -> bool:
         """Read what is available (waiting up to one poll); False when ``deadline`` passed."""
         if time.monotonic() >= deadline:
@@ -389,7 +398,7 @@ class Transport(FilesystemOps):
         remaining = window  # the window-size message grants the first window
         sent = 0
         while sent < len(data):
-            while remaining == 0 or self._rx or self.port.in_waiting:
+            while remaining == 0 or self._rx or self._waiting("raw-paste flow control"):
                 flow = self._read_exact(1, "raw-paste flow control")
                 if flow == b"\x01":
                     remaining += window  # the device freed another window

@@ -239,3 +239,27 @@ def test_cli_flash_dry_run_and_usage_errors(cli, tmp_path: Path):
         f"its root (pass the mount point of the camera's USB drive (the one holding "
         f".openmv_disk; on Linux often /media/$USER/<UUID>))")
 
+
+
+def test_a_link_dropped_anywhere_in_the_upload_ends_in_one_line_exit_1(cli, tmp_path):
+    """Issue 14 item 4: the link cut at byte N of the session, for N across the whole
+    upload (the set-up, the raw-paste windows, the verify, the swap): `balloon flash`
+    always ends with exit 1 and one error line, never a traceback; main.py is the old
+    file or the new one."""
+    profile = tmp_path / "g.toml"
+    profiles.dump(profiles.load_named("green-samples"), profile)
+    size = len(render_main(profiles.load(profile)).encode())
+    cuts = sorted({*range(40, 2400, 181), *range(size // 2, size + 3000, size // 7)})
+    for n in cuts:
+        url, uid = new_board(disconnect_after=n)
+        r = cli("flash", "--profile", profile, "--port", url)
+        lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
+        assert r.exception is None, (n, repr(r.exception))
+        assert r.exit_code in (0, 1), (n, r.exit_code, r.stderr)
+        if r.exit_code == 1:
+            assert len(lines) == 1 and lines[0].startswith("balloon: error: "), (n, lines)
+        board = registry.find(uid)
+        if board is not None:
+            held = board.fs.read_bytes(MAIN)
+            assert held in (DEFAULT_MAIN_PY.encode(), render_main(profiles.load(profile))
+                            .encode()), n
