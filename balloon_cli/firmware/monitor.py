@@ -3,7 +3,7 @@
 The camera's ``main.py`` (``firmware_templates/main.py.j2``) runs by itself after boot and
 prints, on the USB serial port, one header line and then exactly one line per frame::
 
-    BALLOON-MAIN {'format': 1, 'profile': 'green', 'width': 240, 'height': 160, 'legacy': False}
+    BALLOON-MAIN {'format': 2, 'profile': 'green', 'width': 240, 'height': 160, 'legacy': False}
     F,<n>,<dt_ms>,<trk>,<x>,<y>,<r>,<bx>,<by>,<bw>,<bh>,<score>,<check>
 
 ========  ===================================================================================
@@ -16,16 +16,17 @@ x, y, r   reported track position and uncertainty radius in pixels: ``str()`` of
           ints under ``legacy``, floats (Python ``repr``) otherwise; empty when trk is 0
 bx..bh    bounding box (x, y, w, h) of the blob chosen this frame
 score     that blob's score (``str()`` of the float); bx..score are all empty with no blob
-check     sum of the bytes of the line before ``,<check>``, & 0xFFFF
+check     CRC-16/CCITT-FALSE of the bytes before ``,<check>`` (:mod:`~balloon_cli.firmware.
+          linecheck`); a format-1 header (an older main.py) means their sum & 0xFFFF
 ========  ===================================================================================
 
 For example ``F,7,100,1,101.70848774147935,57.29733756986666,2.8954445360088203,104,39,13,13,
-94.80574363239771,4932`` (one line). A line whose check does not match is counted as
+94.80574363239771,33994`` (one line). A line whose check does not match is counted as
 garbled and skipped. The monitor only reads: it never enters the raw REPL, so the detector
 keeps running; when the port drops (a reset, a cable) it reconnects to the same camera.
 
 Example:
-    >>> parse_frame_line("F,0,,0,,,,,,,,,286")
+    >>> parse_frame_line("F,0,,0,,,,,,,,,18071")
     FrameLine(n=0, dt_ms=None, tracking=False, x=None, y=None, radius=None, box=None, score=None)
 """
 
@@ -38,6 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from balloon_cli.errors import DeviceError, Interrupted
+from balloon_cli.firmware.linecheck import line_crc
 
 #: The per-frame line, field by field (see the module docstring).
 FRAME_LINE_FORMAT = "F,<n>,<dt_ms>,<trk>,<x>,<y>,<r>,<bx>,<by>,<bw>,<bh>,<score>,<check>"
@@ -46,6 +48,10 @@ HEADER_MARKER = "BALLOON-MAIN"
 _INT = re.compile(r"-?\d+\Z")
 _NUM = re.compile(r"-?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?\Z")
 _ANSI = re.compile(r"\x1b\[[0-9;?]*[ -/]*[@-~]")
+
+
+#: The per-frame line format main.py writes (the header's ``format``): 2 = CRC-16 check.
+LINE_FORMAT = 2
 
 
 @dataclass(frozen=True)
@@ -100,18 +106,25 @@ def frame_line_body(n: int, dt_ms: int | None, tracking: bool, x, y, radius,
     return ",".join(parts)
 
 
-def line_check(body: str) -> int:
-    """The ``<check>`` field of a line body."""
-    return sum(body.encode("utf-8", "replace")) & 0xFFFF
+def line_check(body: str, line_format: int = LINE_FORMAT) -> int:
+    """The ``<check>`` field of a line body: its CRC-16 (:mod:`balloon_cli.firmware.
+    linecheck`); format 1 (main.py of balloon before the CRC) used the byte sum & 0xFFFF."""
+    if line_format == 1:
+        return sum(body.encode("utf-8", "replace")) & 0xFFFF
+    return line_crc(body)
 
 
-def parse_frame_line(line: str) -> FrameLine | None:
-    """Parse one per-frame line; None if it is not one or it was garbled on the way."""
+def parse_frame_line(line: str, line_format: int = LINE_FORMAT) -> FrameLine | None:
+    """Parse one per-frame line; None if it is not one or it was garbled on the way.
+
+    Args:
+        line_format: the header's ``format`` (2: CRC-16 check; 1: the older byte sum).
+    """
     text = line.strip()
     body, sep, check = text.rpartition(",")
     if not sep or not body.startswith("F,") or not _INT.match(check):
         return None
-    if line_check(body) != int(check):
+    if line_check(body, line_format) != int(check):
         return None
     f = body.split(",")
     if len(f) != 12:
@@ -334,7 +347,8 @@ def _handle_line(line: str, stats: MonitorStats, on_frame: FrameCallback | None,
     text = line.strip()
     if not text:
         return
-    frame = parse_frame_line(text)
+    fmt = stats.header.get("format", LINE_FORMAT) if stats.header else LINE_FORMAT
+    frame = parse_frame_line(text, fmt if fmt in (1, 2) else LINE_FORMAT)
     if frame is not None:
         stats.add(frame)
         if on_frame is not None:

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from balloon_cli.firmware.linecheck import line_crc
 from balloon_cli.colour.samples import CSV_COLUMNS
 from balloon_cli.device.session import stream_script
 from balloon_cli.errors import DeviceError, Interrupted, SampleError
@@ -39,8 +40,10 @@ class SampleFrame:
 
 
 def parse_frame_line(line: str) -> SampleFrame | None:
-    """Parse ``S,<frame>,<ms>,<a0>,<b0>,...,<a8>,<b8>,<check>``; None if garbled."""
-    parts = line.strip().split(",")
+    """Parse ``S,<frame>,<ms>,<a0>,<b0>,...,<a8>,<b8>,<check>``; None if garbled (the check
+    is the CRC-16 of the text before it, :mod:`balloon_cli.firmware.linecheck`)."""
+    text = line.strip()
+    parts = text.split(",")
     if len(parts) != 3 + 2 * CELLS + 1 or parts[0] != "S":
         return None
     try:
@@ -48,7 +51,7 @@ def parse_frame_line(line: str) -> SampleFrame | None:
     except ValueError:
         return None
     *numbers, check = values
-    if sum(numbers) & 0xFFFF != check or numbers[0] < 0 or numbers[1] < 0:
+    if line_crc(text.rpartition(",")[0]) != check or numbers[0] < 0 or numbers[1] < 0:
         return None
     if not all(-128 <= v <= 127 for v in numbers[2:]):
         return None

@@ -192,3 +192,18 @@ def test_cli_monitor_summary_line(cli, tmp_path, disc_mp4):
     assert r.exit_code == 0, r.stderr
     assert r.stdout.strip() == ("12 frames, 10.0 fps; 0 garbled lines skipped; 0 reconnects; "
                                 "stopped: frames")
+
+
+def test_a_format_1_main_py_from_an_older_balloon_is_still_read():
+    """Its lines carry the byte sum; the header says format 1, and the monitor follows it."""
+    from balloon_cli.firmware.monitor import MonitorStats, _handle_line
+
+    body = "F,3,100,0,,,,,,,,"
+    old = f"{body},{sum(body.encode()) & 0xFFFF}"
+    assert parse_frame_line(old) is None            # not a CRC-16
+    assert parse_frame_line(old, 1) is not None
+    stats = MonitorStats()
+    _handle_line("BALLOON-MAIN {'format': 1, 'profile': 'g', 'width': 240, 'height': 160, "
+                 "'legacy': False}", stats, None, None)
+    _handle_line(old, stats, None, None)
+    assert stats.frames == 1 and stats.garbled == 0

@@ -6,13 +6,15 @@ import pytest
 
 from balloon_cli.colour.samples import read_samples
 from balloon_cli.errors import SampleError
+from balloon_cli.firmware.linecheck import crc16, line_crc
 from balloon_cli.firmware.sample import SIDES, CsvRecorder, SampleFrame, parse_frame_line
 
 
 def frame_line(frame=3, ms=120, pairs=None):
     pairs = pairs or [(-23 + i, 15 - i) for i in range(9)]
     numbers = [frame, ms] + [v for p in pairs for v in p]
-    return "S," + ",".join(map(str, numbers + [sum(numbers) & 0xFFFF]))
+    body = "S," + ",".join(map(str, numbers))
+    return f"{body},{line_crc(body)}"
 
 
 def test_seed_sampling_cells():
@@ -81,3 +83,50 @@ def test_recorder_refuses_leftover_part_and_foreign_csv(tmp_path: Path):
     with pytest.raises(SampleError, match="cannot append to .*b.csv: its header is 'a,b'"):
         CsvRecorder(tmp_path / "b.csv", append=True)
     assert not (tmp_path / "b.csv.part").exists()
+
+
+def test_the_check_catches_what_a_sum_lets_through():
+    """Two dropped digits of opposite sign kept the old sum (frame 24 -> 4, -22 -> -2); a
+    CRC-16 does not let them, nor any change of one or two bytes, through."""
+    import random
+
+    good = frame_line(frame=24, pairs=[(-22, 15)] + [(-23 + i, 15 - i) for i in range(8)])
+    assert parse_frame_line(good) is not None
+    cancelled = good.replace("S,24,", "S,4,", 1).replace(",-22,", ",-2,", 1)
+    old_sum = good.rsplit(",", 1)[1]
+    assert parse_frame_line(cancelled.rsplit(",", 1)[0] + "," + old_sum) is None
+    rng = random.Random(3)
+    body = good.rsplit(",", 1)[0]
+    accepted = 0
+    for _ in range(3000):
+        chars = list(body)
+        for _ in range(rng.choice((1, 2))):
+            k = rng.randrange(len(chars))
+            op = rng.random()
+            if op < 0.4:
+                chars[k] = rng.choice("0123456789-,")
+            elif op < 0.7:
+                del chars[k]
+            elif k + 1 < len(chars):
+                chars[k], chars[k + 1] = chars[k + 1], chars[k]
+        bad = "".join(chars)
+        if bad != body:
+            accepted += parse_frame_line(f"{bad},{line_crc(body)}") is not None
+    assert accepted == 0
+    assert crc16(b"123456789") == 0x29B1   # the CRC-16/CCITT-FALSE check value
+
+
+def test_the_camera_crc_is_the_hosts():
+    """The nibble-table CRC of the templates (run here with CPython) equals binascii's;
+    tests/firmware/test_micropython.py runs it under MicroPython inside main.py."""
+    import random
+
+    from balloon_cli.resources import templates_dir
+
+    code = (templates_dir() / "_crc16.py.j2").read_text(encoding="utf-8")
+    ns: dict = {}
+    exec(code, ns)
+    rng = random.Random(5)
+    for n in (0, 1, 2, 17, 80, 200):
+        data = bytes(rng.randrange(256) for _ in range(n))
+        assert ns["crc16"](data) == crc16(data)

@@ -92,7 +92,7 @@ def test_the_camera_sees_real_frames_as_eval_does(shared_data):
 def test_sim_renders_main_py_from_a_profile(disc_mp4):
     result = sim(None, disc_mp4, profile="green", frames=25, fps=10)
     lines = result.output.splitlines()
-    assert lines[0].startswith("BALLOON-MAIN {'format': 1, 'profile': 'green'")
+    assert lines[0].startswith("BALLOON-MAIN {'format': 2, 'profile': 'green'")
     assert len([x for x in lines if x.startswith("F,")]) == 3
 
 

@@ -4,7 +4,7 @@
 # `balloon eval` imports on the host (balloon_cli/pipeline/portable), inlined verbatim.
 #
 # USB output: one header line, then exactly one line per frame (nothing else in the loop):
-#   BALLOON-MAIN {'format': 1, 'profile': ..., 'width': ..., 'height': ..., 'legacy': ...}
+#   BALLOON-MAIN {'format': 2, 'profile': ..., 'width': ..., 'height': ..., 'legacy': ...}
 #   F,<n>,<dt_ms>,<trk>,<x>,<y>,<r>,<bx>,<by>,<bw>,<bh>,<score>,<check>
 # n       frame number, 0 at boot
 # dt_ms   milliseconds since the previous frame's snapshot (empty on frame 0)
@@ -13,7 +13,7 @@
 #         (ints under legacy, floats otherwise); empty when trk is 0
 # bx..bh  bounding box of the blob chosen this frame; score its score (str() of the float);
 #         all five empty when no blob was chosen
-# check   sum of the bytes of the line before ",<check>", & 0xFFFF (drops garbled lines)
+# check   CRC-16/CCITT-FALSE of the bytes of the line before ",<check>" (drops garbled lines)
 # --- camera set-up shim (balloon <version>) ----------------------------------
 # OpenMV v4.8+ has the csi.CSI object API; older firmware (and v4.6-4.7, where csi is only an
 # alias) has the function-style sensor module. Bind the calls we need once.
@@ -116,6 +116,19 @@ def cam_lock_gains(g):
     write_reg(0xFE, 0)
     cam_frames(100)
 # --- end of the shim ---------------------------------------------------------------------
+# CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) of the line's bytes: the check field the host
+# verifies (balloon_cli/firmware/linecheck.py). A 16-entry table, one nibble at a time.
+_CRC_NIB = [0x0000, 0x1021, 0x2042, 0x3063, 0x4084, 0x50A5, 0x60C6, 0x70E7,
+            0x8108, 0x9129, 0xA14A, 0xB16B, 0xC18C, 0xD1AD, 0xE1CE, 0xF1EF]
+
+
+def crc16(data):
+    crc = 0xFFFF
+    t = _CRC_NIB
+    for byte in data:
+        crc = ((crc << 4) & 0xFFFF) ^ t[(crc >> 12) ^ (byte >> 4)]
+        crc = ((crc << 4) & 0xFFFF) ^ t[(crc >> 12) ^ (byte & 15)]
+    return crc
 
 import image
 
@@ -774,7 +787,7 @@ def run():
     conf = new_confidence_grid(p)
     state = kf_new(p)
     clock = time.clock()
-    print("BALLOON-MAIN", repr({"format": 1, "profile": PROFILE, "width": p["width"],
+    print("BALLOON-MAIN", repr({"format": 2, "profile": PROFILE, "width": p["width"],
                                 "height": p["height"], "legacy": p["legacy"]}))
     n = 0
     last = None
@@ -825,7 +838,7 @@ def run():
                      + str(out[1]))
         else:
             line += ",,,,"
-        print(line + "," + str(sum(line.encode()) & 0xFFFF))
+        print(line + "," + str(crc16(line.encode())))
         # the seed's overlays: cross at the track, uncertainty circle, frame rate
         if state.tracking:
             tx = int(out[2])

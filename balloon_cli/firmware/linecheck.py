@@ -1,0 +1,28 @@
+"""The check field of the camera's text lines (`F,` per-frame lines of main.py, `S,` sample
+lines): CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection) over
+the UTF-8 bytes of the line before ``,<check>``, written in decimal.
+
+A sum of the values (the sampler's old check) lets two errors of opposite sign cancel
+(frame 24 -> 4 with -22 -> -2), and a byte sum (main.py's old check) misses swapped bytes;
+a CRC-16 catches every error of one or two bytes and every burst of up to 16 bits. The
+camera computes it with a 16-entry nibble table (``firmware_templates/_crc16.py.j2``), three
+times faster than bit by bit in MicroPython (README, "On the camera"); the host uses
+``binascii.crc_hqx``, the same CRC.
+"""
+
+from __future__ import annotations
+
+import binascii
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE of `data` (``crc16(b"123456789") == 0x29B1``)."""
+    return binascii.crc_hqx(data, 0xFFFF)
+
+
+def line_crc(body: str) -> int:
+    """The ``<check>`` of a line whose text before ``,<check>`` is `body`."""
+    return crc16(body.encode("utf-8", "replace"))
+
+
+__all__ = ["crc16", "line_crc"]
