@@ -156,6 +156,18 @@ def _warn_pure(report: EvalReport) -> None:
                      f"the speed); {fix_hint()}")
 
 
+def _warn_partial(report: EvalReport) -> None:
+    """Partial results are never silent: a file that ended before the frames its container
+    declares, and labelled frames that were not scored."""
+    if report.frames_declared is not None and report.frames < report.frames_declared:
+        console.warn(f"{report.source}: {report.frames} frames decoded of the "
+                     f"{report.frames_declared} its container declares (truncated or damaged?)"
+                     f"; the scores cover the {report.frames} only")
+    if report.truth_unscored:
+        console.warn(f"{report.truth_unscored} labelled frames of {report.truth.path} were "
+                     f"not scored: they are not among the decoded frames")
+
+
 def _usage(message: str) -> typer.Exit:
     console.error(message)
     return typer.Exit(EXIT_USAGE)
@@ -271,6 +283,7 @@ def eval_(
     else:
         _render(report)
     _warn_pure(report)
+    _warn_partial(report)
     if limits and report.scores is not None:
         from balloon_cli.scoring.metrics import check_fail_under
 

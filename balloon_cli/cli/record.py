@@ -95,6 +95,13 @@ def record(
         raise run.error
     if interrupted is not None:
         raise interrupted
+    if run.frames == 0:     # nothing saved is a failure, not a result
+        from balloon_cli.firmware.record import RecordError
+
+        raise RecordError(f"no frame was saved ({run.dropped} arrived torn or garbled)"
+                          if run.dropped else "no frame was saved",
+                          hint="check the cable and the camera's script (balloon monitor), "
+                               "then record again")
 
 
 def _summary(run) -> str:

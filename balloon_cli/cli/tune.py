@@ -99,6 +99,12 @@ def tune(
         console.out.print_json(json.dumps(report.to_dict()))
     else:
         _render(report, objective, top)
+    failed = [t for t in report.trials if t.error]
+    for f in report.folds:
+        failed += [f.best] if f.best.error else []
+    if failed:
+        console.warn(f"{len(failed)} of {len(report.trials)} trials failed (first: "
+                     f"{failed[0].error}); see --table for each")
     if report.refused:
         raise TuneError(report.refused, hint="the base profile generalises better: keep it, or "
                                              "label more scenes")

@@ -101,6 +101,11 @@ class EvalReport:
     plot_paths: tuple[str, ...] = ()
     compiled: bool = False
     float32: bool = False
+    #: frames the container declares for the selection (None: unknown); more than
+    #: ``frames`` means the file ended early (truncated or damaged).
+    frames_declared: int | None = None
+    #: labelled frames of the truth file inside the selection that were not evaluated.
+    truth_unscored: int = 0
 
     @property
     def resized(self) -> bool:
@@ -118,13 +123,15 @@ class EvalReport:
             "lock_switches": self.lock_switches, "switch_distance": self.switch_distance,
             "jitter_median": self.jitter_median, "jitter_p95": self.jitter_p95,
             "seconds": self.seconds, "fps": self.fps, "compiled": self.compiled,
-            "float32": self.float32, "csv": self.csv_path,
+            "float32": self.float32, "frames_declared": self.frames_declared,
+            "csv": self.csv_path,
             "out": self.out_path,
         }
         if self.truth is not None:
             d["truth"] = {"file": self.truth.path, "format": self.truth.format,
                           "target": self.truth.target, "frames": len(self.truth),
-                          "frames_unlabelled": self.frames_unlabelled}
+                          "frames_unlabelled": self.frames_unlabelled,
+                          "frames_unscored": self.truth_unscored}
         if self.scores is not None:
             d["scores"] = self.scores.to_dict()
         if self.compare is not None:
@@ -375,10 +382,11 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
                 progress(summary.frames, total)
         seconds = time.perf_counter() - t0
     median, p95 = summary.jitter()
-    scores, unlabelled = None, 0
+    scores, unlabelled, unscored = None, 0, 0
     if table is not None and track is not None:
-        scores, unlabelled = _score(track, table, src.size_wh, detector.resolution_wh,
-                                    margin_px, str(source))
+        scores, unlabelled, unscored = _score(track, table, src.size_wh,
+                                              detector.resolution_wh, margin_px, str(source),
+                                              (start, end, stride))
     return EvalReport(
         source=str(source), profile=prof.name, legacy=prof.profile.legacy,
         resolution_wh=detector.resolution_wh, input_size_wh=src.size_wh,
@@ -389,7 +397,8 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
         compiled=detector.compiled, float32=detector.float32,
         csv_path=str(Path(csv_path)) if csv_path is not None else None,
         out_path=str(Path(out_path)) if out_path is not None else None,
-        scores=scores, truth=table, frames_unlabelled=unlabelled)
+        scores=scores, truth=table, frames_unlabelled=unlabelled,
+        frames_declared=total, truth_unscored=unscored)
 
 
 def _read_ahead(src: Any) -> Any:
@@ -406,8 +415,8 @@ def _read_ahead(src: Any) -> Any:
 
 
 def _score(track: _Track, table: truths.TruthTable, input_wh: tuple[int, int],
-           detector_wh: tuple[int, int], margin_px: float,
-           source: str) -> tuple[metrics.Scores, int]:
+           detector_wh: tuple[int, int], margin_px: float, source: str,
+           selection: tuple[int, int | None, int]) -> tuple[metrics.Scores, int, int]:
     scale = (input_wh[0] / detector_wh[0], input_wh[1] / detector_wh[1])
     pred = track.predictions(scale)
     labelled, box, visible = table.lookup(pred.frame)
@@ -420,4 +429,9 @@ def _score(track: _Track, table: truths.TruthTable, input_wh: tuple[int, int],
                               pred.tracking[keep], pred.track_xy_px[keep])
     scores = metrics.score(sub, metrics.GroundTruth(box[keep], visible[keep]),
                            margin_px=margin_px)
-    return scores, int(np.count_nonzero(~labelled))
+    start, end, stride = selection
+    wanted = table.frame[(table.frame >= start) & ((table.frame - start) % stride == 0)]
+    if end is not None:
+        wanted = wanted[wanted < end]
+    unscored = int(np.count_nonzero(~np.isin(wanted, pred.frame)))
+    return scores, int(np.count_nonzero(~labelled)), unscored

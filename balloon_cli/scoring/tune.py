@@ -544,6 +544,11 @@ def _best(done: Sequence[Trial]) -> Trial:
     ok = [t for t in done if not t.error]
     if not ok:
         raise TuneError(f"every trial failed; the first: {done[0].error}")
+    searched = [t for t in done if t.index != 0]
+    if searched and all(t.error for t in searched):
+        # only the base profile itself ran: "the best" would be a search that never happened
+        raise TuneError(f"every searched trial failed; the first: {searched[0].error}",
+                        hint="check the --space ranges against the valid values")
     return max(ok, key=_rank_key)
 
 

@@ -131,3 +131,22 @@ def test_ctrl_c_exits_130_with_the_file_kept(cli, monkeypatch):
     assert r.stderr.strip() == "balloon: error: interrupted"
     assert r.stdout.startswith("5 frames (240x160) saved to run.mp4")
     assert frames_in("run.mp4") == 5
+
+
+def test_a_recording_that_saved_no_frame_exits_1(cli, monkeypatch):
+    """Every frame torn on the way: nothing saved is an error, not a result (issue 14)."""
+    import dataclasses
+
+    from balloon_cli.firmware import record as record_module
+
+    real = record_module.run_recording
+
+    def all_torn(*args, **kwargs):
+        run = real(*args, **kwargs)
+        return dataclasses.replace(run, frames=0, dropped=run.frames, path=None)
+
+    monkeypatch.setattr(record_module, "run_recording", all_torn)
+    r = cli("record", "-o", "run.mp4", "--port", "emu://nicla", "--frames", "3")
+    assert r.exit_code == 1
+    assert r.stderr.strip().splitlines()[-1].startswith(
+        "balloon: error: no frame was saved (3 arrived torn or garbled)")

@@ -64,7 +64,8 @@ def test_scores_in_json(cli, clip, truth):
     data = _json(cli("eval", clip, "--profile", "disc", "--truth", truth, "--json"))
     s = data["scores"]
     assert data["truth"] == {"file": str(truth), "format": "csv", "target": None,
-                             "frames": 10, "frames_unlabelled": 0}
+                             "frames": 10, "frames_unlabelled": 0,
+                             "frames_unscored": 0}
     assert s["precision20"] == 1.0 and s["recall"] == 1.0 and s["false_lock_rate"] == 0.0
     assert s["auc"] > 0.5 and s["centre_error_mean_px"] < 5.0
     assert len(s["precision_curve"]["share"]) == 51 and len(s["success_curve"]["share"]) == 21

@@ -246,3 +246,17 @@ def test_cli_tune_by_scene_and_the_guard(cli, two_scenes, misleading, base, tmp_
     assert r.stderr.strip().splitlines()[-1].startswith(
         "balloon: error: the tuned profile scores -4 on the held-out frames")
     assert cli(*args, "--force").exit_code == 0 and (tmp_path / "bad.toml").exists()
+
+
+def test_a_search_whose_every_trial_fails_is_an_error(cli, stills, base, tmp_path):
+    frames, boxes = stills
+    with pytest.raises(tune.TuneError, match="every searched trial failed; the first: "
+                                             "detector.decay = .* is invalid"):
+        tune.tune([frames], [boxes], base, space=["decay=2:5"], trials=3, workers=1,
+                  split="interleaved")
+    P.dump(base, tmp_path / "base.toml")
+    r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml", "--space",
+            "decay=2:5", "--trials", "2", "--workers", "1", "--split", "interleaved",
+            "-o", tmp_path / "out.toml")
+    assert r.exit_code == 1 and not (tmp_path / "out.toml").exists()
+    assert "every searched trial failed" in r.stderr
