@@ -36,6 +36,7 @@ MODES_MIN_GAP = 8.0
 #: Below this many samples the cluster test is not run (a few frames' cells say too little
 #: about their spread; the ``few`` warning speaks for them).
 MODES_MIN_SAMPLES = 50
+MODES_MAX_SAMPLES = 20_000
 #: The same radius as ``balloon sample``'s live check (firmware.sample.NEUTRAL_RADIUS).
 NEUTRAL_RADIUS = 8.0
 MIN_SAMPLES = 200
@@ -165,8 +166,12 @@ def check_fit(ab: NDArray[np.floating], params: dict[str, Any], *,
             "grey floors would be detected as the balloon; sample again with the balloon filling the "
             "sampled block (balloon sample --side ...), or fit a background "
             "(--background wall.csv)"))
-    n = int(np.asarray(ab).reshape(-1, 2).shape[0])
-    modes = two_modes(ab) if n >= MODES_MIN_SAMPLES else None
+    ab = np.asarray(ab, dtype=np.float64).reshape(-1, 2)
+    n = int(ab.shape[0])
+    # the cluster test on at most MODES_MAX_SAMPLES, an even stride through the samples
+    # (a million samples would cost seconds and say no more)
+    sub = ab[:: max(1, n // MODES_MAX_SAMPLES)]
+    modes = two_modes(sub) if n >= MODES_MIN_SAMPLES else None
     if modes is not None and modes.separated:
         (a0, b0), (a1, b1) = modes.centres
         out.append(FitWarning(
