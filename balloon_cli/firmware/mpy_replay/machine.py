@@ -1,13 +1,2 @@
 # Fake `machine` (MicroPython, replay harness): what the camera scripts touch, doing nothing.
-class LED:
-    def __init__(self, *args):
-        pass
-
-    def on(self):
-        pass
-
-    def off(self):
-        pass
-
-    def toggle(self):
-        pass
+from pyb import LED  # noqa: F401  (the same do-nothing LED)
