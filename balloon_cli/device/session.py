@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 from .errors import DeviceError
 
-DONE, INTERRUPTED, DISCONNECTED = "done", "interrupted", "disconnected"
+DONE, INTERRUPTED, DISCONNECTED, STOPPED = "done", "interrupted", "disconnected", "stopped"
 
 
 class LineSplitter:
@@ -36,6 +36,11 @@ class LineSplitter:
             self._on_line(line)
 
 
+class StopStream(Exception):
+    """Raised by an ``on_line`` callback to end the stream early (a disk that filled up):
+    the camera's script is interrupted and :func:`stream_script` returns ``stopped``."""
+
+
 def stream_script(transport, script: str, on_line: Callable[[bytes], None], *,
                   keep_output: bool = True) -> tuple[str, DeviceError | None]:
     """Run `script` on the camera, handing each complete output line to `on_line`.
@@ -46,18 +51,19 @@ def stream_script(transport, script: str, on_line: Callable[[bytes], None], *,
 
     Returns:
         (how it stopped: ``done``, ``interrupted`` (Ctrl-C; the camera's script is
-        interrupted too) or ``disconnected``, the DeviceError that ended it or None).
+        interrupted too), ``stopped`` (the callback raised :class:`StopStream`; likewise)
+        or ``disconnected``, the DeviceError that ended it or None).
         A torn last line is never handed on.
     """
     splitter = LineSplitter(on_line)
     try:
         transport.exec(script, on_output=splitter.feed, keep_output=keep_output)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, StopStream) as exc:
         try:
             transport.interrupt(timeout=2.0)
         except (DeviceError, OSError):
             pass  # the camera may be gone as well; what arrived is still the caller's
-        return INTERRUPTED, None
+        return (STOPPED if isinstance(exc, StopStream) else INTERRUPTED), None
     except DeviceError as exc:
         return DISCONNECTED, exc
     return DONE, None

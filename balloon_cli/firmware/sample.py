@@ -18,8 +18,8 @@ from pathlib import Path
 
 from balloon_cli.firmware.linecheck import line_crc
 from balloon_cli.colour.samples import CSV_COLUMNS
-from balloon_cli.device.session import stream_script
-from balloon_cli.errors import DeviceError, Interrupted, SampleError
+from balloon_cli.device.session import StopStream, stream_script
+from balloon_cli.errors import BalloonError, DeviceError, Interrupted, OutputError, SampleError
 from balloon_cli.firmware import templates
 from balloon_cli.profile import Profile
 
@@ -153,17 +153,43 @@ class CsvRecorder:
         return self._handle.closed
 
     def write_frame(self, frame: SampleFrame, side: str, row: int, col: int) -> None:
-        """Write the frame's nine rows and flush them to the OS."""
+        """Write the frame's nine rows and flush them to the OS.
+
+        Raises:
+            OutputError: the write failed (a full disk): the ``.part`` file is cut back to
+                the last complete frame, so it holds whole lines only.
+        """
         t = f"{frame.t_ms / 1000:.3f}"
         lines = []
         for i, (a, b) in enumerate(frame.ab):
             r, c = row + i // 3 - 1, col + i % 3 - 1
             lines.append(f"{a},{b},{frame.frame},{r},{c},{side},{t}\n")
-        self._handle.write("".join(lines))
-        self._handle.flush()
+        try:
+            self._write("".join(lines))
+        except OSError as exc:
+            raise OutputError(f"cannot write {self.part}: {exc.strerror or exc}; the "
+                              f"{self.rows} complete rows before it are kept",
+                              hint="free some disk space, then sample again with --append") \
+                from None
         self.rows += len(lines)
         if self._legacy is not None:
             self._legacy.write_frame(frame)
+
+    #: The OS write the rows go through (replaced by the full-disk tests).
+    raw_write = staticmethod(os.write)
+
+    def _write(self, text: str) -> None:
+        """Append `text` straight to the file (no buffer left holding half of it)."""
+        fd = self._handle.fileno()
+        self._handle.flush()
+        start = os.lseek(fd, 0, os.SEEK_END)
+        data = text.encode("utf-8")
+        try:
+            while data:
+                data = data[self.raw_write(fd, data):]
+        except OSError:
+            os.ftruncate(fd, start)   # cut back to the last complete frame (needs no space)
+            raise
 
     def commit(self) -> Path:
         """fsync and rename FILE.part to FILE; returns FILE."""
@@ -197,8 +223,8 @@ class SampleRun:
         frames: complete frames received.
         rows: CSV rows written (9 per frame; with --append, only this session's).
         garbled: lines that failed their check and were skipped.
-        stopped: ``done``, ``interrupted`` or ``disconnected``.
-        error: the device error that ended the session, if any.
+        stopped: ``done``, ``interrupted``, ``disconnected`` or ``stopped`` (a write failed).
+        error: the device or output error that ended the session, if any.
         neutral_share: share of the pairs near neutral grey (see :class:`SampleProgress`).
     """
 
@@ -207,7 +233,7 @@ class SampleRun:
     rows: int
     garbled: int
     stopped: str
-    error: DeviceError | None = None
+    error: BalloonError | None = None
     neutral_share: float = 0.0
 
     @property
@@ -287,6 +313,7 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     col = SIDES[side]
     counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0, "neutral": 0}
     near = NEUTRAL_RADIUS * NEUTRAL_RADIUS
+    failures: list[OutputError] = []
 
     def on_line(line: bytes) -> None:
         text = line.decode("utf-8", "replace").strip()
@@ -296,7 +323,11 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
         if frame is None:
             counts["garbled"] += 1
         else:
-            recorder.write_frame(frame, side, ROW, col)
+            try:
+                recorder.write_frame(frame, side, ROW, col)
+            except OutputError as exc:   # the disk filled up: stop, keep the whole rows
+                failures.append(exc)
+                raise StopStream() from None
             counts["frames"] += 1
             counts["sum_a"] += sum(a for a, _ in frame.ab)
             counts["sum_b"] += sum(b for _, b in frame.ab)
@@ -310,11 +341,19 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
                                     counts["neutral"] / pairs if pairs else 0.0))
 
     stopped, error = stream_script(transport, script, on_line)
+    if failures:
+        error = failures[0]
     path = None
-    if recorder.rows:
-        path = recorder.commit()
-    else:
-        recorder.discard()
+    try:
+        if recorder.rows:
+            path = recorder.commit()
+        else:
+            recorder.discard()
+    except OSError as exc:   # even the commit could not be done: the .part stays, whole
+        raise OutputError(f"cannot finish {recorder.path}: {exc.strerror or exc}; the "
+                          f"complete rows are in {recorder.part}",
+                          hint=f"free some disk space, then: mv {recorder.part} "
+                               f"{recorder.path}") from None
     pairs = counts["frames"] * CELLS
     run = SampleRun(path=path, frames=counts["frames"], rows=recorder.rows,
                     garbled=counts["garbled"], stopped=stopped, error=error,

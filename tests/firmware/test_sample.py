@@ -130,3 +130,35 @@ def test_the_camera_crc_is_the_hosts():
     for n in (0, 1, 2, 17, 80, 200):
         data = bytes(rng.randrange(256) for _ in range(n))
         assert ns["crc16"](data) == crc16(data)
+
+
+def test_a_full_disk_keeps_the_complete_rows_and_ends_in_one_line(cli, tmp_path, monkeypatch):
+    """Issue 14 item 2: ENOSPC in the middle of a frame's rows: the CSV keeps every complete
+    frame (whole lines only), the command ends with one line and exit 1."""
+    import errno
+
+    from balloon_cli.firmware import sample as sample_module
+
+    import os
+
+    calls = {"n": 0}
+
+    def filling(fd, data):
+        calls["n"] += 1
+        if calls["n"] == 6:                      # the 6th frame: half of it, then no space
+            os.write(fd, data[: len(data) // 2])
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return os.write(fd, data)
+
+    monkeypatch.setattr(sample_module.CsvRecorder, "raw_write", staticmethod(filling))
+    out = tmp_path / "s.csv"
+    r = cli("sample", "--side", "center", "--port", "emu://nicla", "--frames", "20", "-o", out)
+    assert r.exit_code == 1
+    lines = [x for x in r.stderr.strip().splitlines() if x.strip()
+             and not x.startswith("balloon: warning:")]
+    assert len(lines) == 1 and lines[0].startswith(
+        f"balloon: error: cannot write {out}.part: No space left on device; the 45 complete "
+        f"rows before it are kept")
+    text = out.read_text()
+    assert text.endswith("\n") and len(text.splitlines()) == 1 + 45
+    assert read_samples(out).n == 45 and not (tmp_path / "s.csv.part").exists()
