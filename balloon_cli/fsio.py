@@ -148,5 +148,8 @@ def check_outputs(outputs: dict[str, str | os.PathLike[str] | None],
         if not parent.is_dir() and option not in makes_parent:
             raise OutputError(f"{option} {path}: the directory {parent} does not exist",
                               hint="create it first")
+        if parent.is_dir() and not os.access(parent, os.W_OK | os.X_OK):
+            raise OutputError(f"{option} {path}: the directory {parent} is not writable",
+                              hint="write somewhere you can, or fix its permissions")
         if path.exists() and not force and option not in replaceable:
             raise OutputError(f"{option} {path} exists", hint="pass --force to replace it")

@@ -46,6 +46,8 @@ MAX_BACKGROUND_COMPONENTS = 2
 MAX_TOTAL_COMPONENTS = 3
 #: The seed's elongation limit: above OpenMV's [0, 1] range, so it never rejects a blob.
 LEGACY_ELONGATION_MAX = 2.0
+#: The longest profile name (a name is embedded in the camera's main.py).
+MAX_NAME = 64
 
 Matrix2 = tuple[tuple[float, float], tuple[float, float]]
 
@@ -118,6 +120,9 @@ class ProfileInfo:
             _fail("profile.name", self.name, "must be a non-empty string")
         if "\n" in self.name or "\r" in self.name:
             _fail("profile.name", self.name, "must be one line")
+        if len(self.name) > MAX_NAME:   # it is embedded in main.py and every report
+            _fail("profile.name", self.name[:20] + "...",
+                  f"must be at most {MAX_NAME} characters (got {len(self.name)})")
         _check_number("profile.schema_version", self.schema_version, lo=1, hi=SCHEMA_VERSION,
                       integer=True)
         _check_bool("profile.legacy", self.legacy)

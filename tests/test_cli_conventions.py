@@ -64,3 +64,30 @@ def test_sim_json_is_the_only_thing_on_stdout(cli, tmp_path):
     assert r.exit_code == 0, r.stderr
     data = json.loads(r.stdout)
     assert [x["text"] for x in data["lines"]] == ["line 0", "line 1", "line 2"]
+
+
+@pytest.mark.parametrize("args", [["--stride", "0"], ["--start", "-5"], ["--start", "5",
+                                                                         "--end", "2"]])
+def test_eval_frame_selection_errors_are_usage_errors(cli, tmp_path, args):
+    r = cli("eval", tmp_path / "v.mp4", "--profile", "green-samples", *args)
+    assert r.exit_code == 2 and "Invalid value for" in r.stderr
+
+
+def test_fit_refuses_values_that_are_not_ab_samples(cli, tmp_path):
+    bad = tmp_path / "huge.csv"
+    bad.write_text("a,b\n1e308,1\n-1e308,2\n3,4\n")
+    r = cli("fit", bad, "-o", tmp_path / "p.toml")
+    assert r.exit_code == 1 and not (tmp_path / "p.toml").exists()
+    assert r.stderr.strip() == ("balloon: error: a sample value is 1e+308: LAB A/B values lie "
+                                "within -256..256 (the camera's are -128..127) (these are not "
+                                "A/B samples; check the file's columns)")
+    assert "RuntimeWarning" not in r.stderr
+
+
+def test_a_huge_profile_name_is_refused():
+    from balloon_cli import profile as P
+    from balloon_cli.errors import ProfileError
+
+    with pytest.raises(ProfileError, match="must be at most 64 characters"):
+        P.Profile.new("x" * 100_000)
+    assert P.Profile.new("x" * 64).name == "x" * 64

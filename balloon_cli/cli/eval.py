@@ -203,9 +203,9 @@ def eval_(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     out: Path = typer.Option(None, "--out", help="Write an annotated mp4 (cells, blob, "
                                                  "track cross, uncertainty circle)."),
-    start: int = typer.Option(0, "--start", help="First frame index (0-based)."),
-    end: int = typer.Option(None, "--end", help="Stop before this frame index."),
-    stride: int = typer.Option(1, "--stride", help="Take every N-th frame."),
+    start: int = typer.Option(0, "--start", min=0, help="First frame index (0-based)."),
+    end: int = typer.Option(None, "--end", min=1, help="Stop before this frame index."),
+    stride: int = typer.Option(1, "--stride", min=1, help="Take every N-th frame."),
     truth: Path = typer.Option(None, "--truth", help="Ground truth to score against: "
                                "MOTChallenge gt.txt, CSV frame,x,y,w,h[,visible] "
                                "(balloon synth's), CVAT XML 1.1, or a boxes CSV "
@@ -239,6 +239,8 @@ def eval_(
     20 px, success AUC, recall, false-lock rate, target switches, re-acquisition
     time and MOTA (see balloon_cli.scoring.metrics for the rules).
     """
+    if end is not None and end <= start:
+        raise typer.BadParameter(f"must be greater than --start ({start})", param_hint="--end")
     limits = _parse_fail_under(fail_under or [])
     if not (math.isfinite(margin) and margin >= 0):
         raise _usage(f"--margin must be >= 0 pixels, got {margin:g}")

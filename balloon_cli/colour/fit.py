@@ -22,6 +22,9 @@ if TYPE_CHECKING:
     from balloon_cli.colour.checks import FitWarning
 
 DEFAULT_EPSILON = 0.2
+#: Larger A/B magnitudes are not samples of a colour (the camera's means are -128..127); they
+#: would only overflow the covariance.
+AB_LIMIT = 256.0
 DEFAULT_BACKGROUND_WEIGHT = 1.0
 
 
@@ -218,6 +221,12 @@ def fit_colour(ab: NDArray[np.floating], *, epsilon: float | None = None, robust
     if model not in profiles.COLOUR_MODELS:
         raise FitError(f"--model = {model!r} is invalid: must be one of "
                        f"{', '.join(profiles.COLOUR_MODELS)}")
+    ab = np.asarray(ab, dtype=np.float64)
+    if ab.size and float(np.abs(ab).max()) > AB_LIMIT:
+        worst = float(ab.flat[int(np.abs(ab).argmax())])
+        raise FitError(f"a sample value is {worst:g}: LAB A/B values lie within "
+                       f"-{AB_LIMIT:g}..{AB_LIMIT:g} (the camera's are -128..127)",
+                       hint="these are not A/B samples; check the file's columns")
     eps = DEFAULT_EPSILON if epsilon is None else epsilon
     fit = fit_gaussian(ab, eps, robust=robust and model == "gaussian",
                        allow_singular=epsilon is not None)

@@ -140,8 +140,8 @@ def test_frame_too_small_for_the_grid(cli, tmp_path):
 
 
 def test_bad_stride(cli, clip):
-    r = cli("eval", clip, "--profile", "disc", "--stride", "0")
-    assert _error_line(r) == "balloon: error: --stride must be >= 1, got 0"
+    r = cli("eval", clip, "--profile", "disc", "--stride", "0")   # a bad option value: exit 2
+    assert r.exit_code == 2 and "Invalid value for '--stride'" in r.stderr
 
 
 def test_eval_scores_labelled_stills_per_scene(cli, stills, tmp_path):
