@@ -162,13 +162,20 @@ def monitor(
         else:
             console.err.print(text, markup=False, highlight=False)
 
+    def on_reconnect(attempt: int) -> None:
+        from balloon_cli.firmware.monitor import MAX_RECONNECTS
+
+        console.warn(f"the link to the camera dropped; reconnecting (attempt {attempt} of "
+                     f"{MAX_RECONNECTS})")
+
     interrupted = None
     with open_transport(port, enter_raw=False) as transport:
         if live_ok:
             live.start()
         try:
             result = run_monitor(transport, duration_s=duration, max_frames=frames,
-                                 on_frame=on_frame, on_text=on_text)
+                                 on_frame=on_frame, on_text=on_text,
+                                 on_reconnect=on_reconnect)
         except Interrupted as exc:
             result, interrupted = exc.result, exc
         finally:

@@ -283,9 +283,14 @@ FrameCallback = Callable[[FrameLine, MonitorStats], None]
 TextCallback = Callable[[str, MonitorStats], None]
 
 
+#: Give up after this many reconnects in a row with no intact frame line between them.
+MAX_RECONNECTS = 5
+
+
 def monitor(transport, *, duration_s: float | None = None, max_frames: int | None = None,
             on_frame: FrameCallback | None = None, on_text: TextCallback | None = None,
-            reconnect_timeout: float = 10.0) -> MonitorResult:
+            reconnect_timeout: float = 10.0,
+            on_reconnect: Callable[[int], None] | None = None) -> MonitorResult:
     """Follow the camera's per-frame lines until a limit, Ctrl-C, or the camera is gone.
 
     Args:
@@ -297,6 +302,9 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
         on_text: called for every other non-empty line (tracebacks, the header, ...).
         reconnect_timeout: how long to wait for the camera to come back after the port
             dropped.
+        on_reconnect: called with the attempt number (1, 2, ...) before each reconnect;
+            after :data:`MAX_RECONNECTS` in a row without a frame between them, the monitor
+            gives up (``stopped == "disconnected"``).
 
     Returns:
         A :class:`MonitorResult`; ``stopped == "disconnected"`` carries the error when the
@@ -319,6 +327,8 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
             return "duration"
         return None
 
+    in_a_row = 0
+    frames_then = 0
     try:
         while True:
             reason = done()
@@ -328,6 +338,15 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
             try:
                 lines = reader.read_lines(wait)
             except ConnectionLost:
+                in_a_row = 1 if stats.frames > frames_then else in_a_row + 1
+                frames_then = stats.frames
+                if in_a_row > MAX_RECONNECTS:
+                    return MonitorResult(stats, "disconnected", DeviceError(
+                        f"the camera dropped the link {MAX_RECONNECTS} times in a row without "
+                        f"sending a frame line", "check the cable and the camera's main.py "
+                        "(balloon flash --profile P), then monitor again"))
+                if on_reconnect is not None:
+                    on_reconnect(in_a_row)
                 try:
                     reader.reconnect(reconnect_timeout)
                 except DeviceError as exc:

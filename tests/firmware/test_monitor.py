@@ -207,3 +207,22 @@ def test_a_format_1_main_py_from_an_older_balloon_is_still_read():
                  "'legacy': False}", stats, None, None)
     _handle_line(old, stats, None, None)
     assert stats.frames == 1 and stats.garbled == 0
+
+
+def test_monitor_gives_up_after_reconnects_in_a_row_without_a_frame(monkeypatch):
+    """A link that keeps dropping with no frame between: it says so each time (a callback)
+    and gives up after MAX_RECONNECTS, with an error, instead of looping for ever."""
+    from balloon_cli.device import ConnectionLost
+    from balloon_cli.firmware import monitor as monitor_module
+
+    def dropped(self, timeout=0.2):
+        raise ConnectionLost("gone")
+
+    monkeypatch.setattr(monitor_module.LineReader, "__init__", lambda self, t: None)
+    monkeypatch.setattr(monitor_module.LineReader, "read_lines", dropped)
+    monkeypatch.setattr(monitor_module.LineReader, "reconnect", lambda self, timeout: None)
+    attempts = []
+    result = monitor_module.monitor(object(), on_reconnect=attempts.append)
+    assert attempts == list(range(1, monitor_module.MAX_RECONNECTS + 1))
+    assert result.stopped == "disconnected" and result.stats.reconnects == 5
+    assert "dropped the link 5 times in a row" in str(result.error)
