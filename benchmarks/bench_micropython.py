@@ -28,7 +28,6 @@ Skipped (returns True) without a micropython command; the real rows without ../s
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 from pathlib import Path

@@ -19,7 +19,7 @@ from pathlib import Path
 from balloon_cli.firmware.linecheck import line_crc
 from balloon_cli.colour.samples import CSV_COLUMNS
 from balloon_cli.device.session import StopStream, stream_script
-from balloon_cli.errors import BalloonError, DeviceError, Interrupted, OutputError, SampleError
+from balloon_cli.errors import BalloonError, Interrupted, OutputError, SampleError
 from balloon_cli.firmware import templates
 from balloon_cli.profile import Profile
 

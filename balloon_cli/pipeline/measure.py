@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, at_least, plain_blob, find_blobs
-from balloon_cli.imlib.morph import fill_rect
 from balloon_cli.imlib.lab import rgb565_to_lab
 from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
 

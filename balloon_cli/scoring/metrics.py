@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from balloon_cli.scoring.metric_names import FAIL_UNDER_METRICS, METRICS, Metric
+from balloon_cli.scoring.metric_names import FAIL_UNDER_METRICS, METRICS, Metric  # noqa: F401 (re-exported)
 
 PRECISION_PX = 20.0
 #: Centre-error thresholds of the precision curve, pixels.

@@ -642,6 +642,6 @@ def tune(sources: Sequence[str | os.PathLike[str]], truths: Sequence[str | os.Pa
                       plot_path)
 
 
-__all__ = ["OBJECTIVES", "PARAMETERS", "SPLITS", "Fold", "Score", "Trial", "TuneError",
-           "TuneReport", "fold", "load_dataset", "parse_space", "run_trial", "search",
-           "trial_profile", "tune"]
+__all__ = ["DEFAULT_SPACE", "OBJECTIVES", "PARAMETERS", "SPLITS", "Fold", "Parameter", "Score",
+           "Trial", "TuneError", "TuneReport", "fold", "load_dataset", "parse_space",
+           "run_trial", "search", "trial_profile", "tune"]
