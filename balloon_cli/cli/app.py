@@ -61,7 +61,34 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
+    ctx: typer.Context,
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
                                  help="Show the version and exit."),
+    trace: str = typer.Option(None, "--trace", metavar="FILE",
+                              help="Log every byte on the serial link (hex and text) to FILE, "
+                                   "or to stderr with -."),
 ) -> None:
     """Calibrate, deploy and score a colour-balloon tracker for the Arduino Nicla Vision."""
+    from balloon_cli.device.trace import set_trace
+
+    if trace is None:
+        set_trace(None)
+        return
+    if trace == "-":
+        set_trace(lambda line: console.err.print(line, markup=False, highlight=False))
+        ctx.call_on_close(lambda: set_trace(None))
+        return
+    try:
+        handle = open(trace, "a", encoding="utf-8")  # closed when the command ends
+    except OSError as exc:
+        raise BalloonError(f"--trace {trace}: cannot write it: {exc.strerror or exc}") from None
+
+    def sink(line: str) -> None:
+        handle.write(line + "\n")
+        handle.flush()
+
+    def finish() -> None:
+        set_trace(None)
+        handle.close()
+    set_trace(sink)
+    ctx.call_on_close(finish)

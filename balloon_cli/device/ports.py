@@ -172,7 +172,10 @@ def open_port(device: str, baudrate: int = DEFAULT_BAUDRATE, *, timeout: float =
         port = serial.serial_for_url(device, baudrate=baudrate, timeout=timeout, exclusive=True,
                                      do_not_open=True)
         port.open()
-        return port
+        from .trace import TracedPort, tracing
+
+        sink = tracing()
+        return TracedPort(port, sink) if sink is not None else port
     except ValueError as exc:
         raise DeviceError(f"cannot open {device}: {exc}", "pass a device path like /dev/ttyACM0 or a URL like emu://nicla") from None
     except (serial.SerialException, OSError) as exc:
