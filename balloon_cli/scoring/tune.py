@@ -596,25 +596,26 @@ def tune(sources: Sequence[str | os.PathLike[str]], truths: Sequence[str | os.Pa
     grand = per * (len(names) + 1)
     folds: list[Fold] = []
     series: list[tuple[str, Sequence[Trial]]] = []
-    table_text = ""
+    tables: list[str] = []
     for k, scene in enumerate(names):
         done, _ = search(fold(data, scene), box, trials=trials, workers=workers,
                          dask_address=dask_address,
                          progress=_offset(progress, k * per, grand))
         folds.append(Fold(scene, done[0], _best(done)))
         series.append((f"{scene} held out", done))
-        table_text += table_csv(done, box, scene).split("\n", 1)[1] if table_text else \
-            table_csv(done, box, scene)
+        tables.append(table_csv(done, box, scene))
     done, where = search(data, box, trials=trials, workers=workers, dask_address=dask_address,
                          progress=_offset(progress, len(names) * per, grand))
     best = _best(done)
+    # the search the profile comes from: on every scene (held_scene empty), or interleaved
+    tables.append(table_csv(done, box))
+    table_text = tables[0] + "".join(t.split("\n", 1)[1] for t in tables[1:])
     if folds:
         held_base = sum((f.base.held for f in folds), Score())
         held_best = sum((f.best.held for f in folds), Score())
     else:
         held_base, held_best = done[0].held, best.held
         series.append(("interleaved", done))
-        table_text = table_csv(done, box)
     refused = None
     if held_base.frames and held_best.objective(objective) < held_base.objective(objective) \
             and not force:

@@ -229,6 +229,12 @@ def test_cli_tune_by_scene_and_the_guard(cli, two_scenes, misleading, base, tmp_
     assert "leave one scene out" in r.stdout and "0041-0043" in r.stdout
     assert "all scenes" in r.stdout and (tmp_path / "scene.toml").exists()
     r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml",
+            "--space", "bg_weight=0:3", "--trials", "2", "--workers", "1",
+            "-o", tmp_path / "scene3.toml", "--table", tmp_path / "t.csv")
+    rows = list(csv.DictReader((tmp_path / "t.csv").read_text().splitlines()))
+    # 3 trials per scene left out, then the 3 of the search on every scene (no held scene)
+    assert [row["held_scene"] for row in rows] == ["0001-0003"] * 3 + ["0041-0043"] * 3 + [""] * 3
+    r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml",
             "--space", "bg_weight=0:3", "--trials", "1", "--workers", "1", "--json",
             "-o", tmp_path / "scene2.toml")
     got = json.loads(r.stdout)
