@@ -427,19 +427,7 @@ def choose_blob(blobs, conf, point, params, highlight=None):
     Returns:
         (index into ``blobs``, score), or (-1, 0.0) when none qualifies.
     """
-    need = params["highlight_min"]
-    if highlight is None or need <= 0:
-        best = -1
-        best_score = 0.0
-        for i in range(len(blobs)):
-            blob = blobs[i]
-            if not blob_shape_ok(blob, params):
-                continue
-            score = blob_score(blob, conf, point, params)
-            if score > best_score:
-                best = i
-                best_score = score
-        return (best, best_score)
+    need = params["highlight_min"] if highlight is not None else 0
     scored = []
     for i in range(len(blobs)):
         blob = blobs[i]
@@ -453,7 +441,7 @@ def choose_blob(blobs, conf, point, params, highlight=None):
             if scored[j][0] > scored[k][0]:
                 k = j
         top = scored.pop(k)
-        if highlight(blobs[top[1]]) >= need:
+        if need <= 0 or highlight(blobs[top[1]]) >= need:
             return (top[1], top[0])
     return (-1, 0.0)
 
