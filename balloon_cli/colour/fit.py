@@ -134,6 +134,23 @@ def count_frames(samples: SampleSet, paths: Sequence[str | os.PathLike[str]]) ->
     return total if paths else None
 
 
+def label_cells(frames: Sequence[Any], base: profiles.Profile, label: str) -> Any:
+    """The grid-cell samples of labelled frames at `base`'s grid and frame size
+    (:func:`balloon_cli.colour.frames.cell_samples`), refusing too few to fit.
+
+    Raises:
+        FitError: fewer than 3 cells inside `label` boxes.
+    """
+    from balloon_cli.colour.frames import cell_samples
+
+    cells = cell_samples(frames, base, label=label)
+    if cells.positive.shape[0] < 3:
+        raise FitError(f"the {len(frames)} frames have {cells.positive.shape[0]} grid cells "
+                       f"inside {label!r} boxes: too few to fit",
+                       hint="check --label and the boxes file")
+    return cells
+
+
 def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
            background: Sequence[str | os.PathLike[str]] = (),
            frames: str | os.PathLike[str] | None = None,
@@ -150,17 +167,12 @@ def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
     bg_sources: list[profiles.Source] = []
     n_frames: int | None = None
     if frames is not None:
-        from balloon_cli.colour.frames import cell_samples
         from balloon_cli.truth.boxes import load_boxes, load_frames, split_names
 
         table = load_boxes(boxes)  # type: ignore[arg-type]
         keep, _ = split_names(table.names(), holdout_every)
         stills = load_frames(frames, table, keep)
-        cells = cell_samples(stills, base, label=label)  # base's grid and framesize
-        if cells.positive.shape[0] < 3:
-            raise FitError(f"the {len(stills)} frames have {cells.positive.shape[0]} grid "
-                           f"cells inside {label!r} boxes: too few to fit",
-                           hint="check --label and the boxes file")
+        cells = label_cells(stills, base, label)
         box_src = (Path(os.fspath(boxes)).name, table.sha256)  # type: ignore[arg-type]
         samples = SampleSet(ab=cells.positive, sources=(box_src,), format="frames",
                             lines_skipped=0, skipped_examples=())
@@ -277,12 +289,7 @@ def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
     Raises:
         FitError: too few cells inside `label` boxes.
     """
-    from balloon_cli.colour.frames import cell_samples
-
-    cells = cell_samples(frames, base, label=label)
-    if cells.positive.shape[0] < 3:
-        raise FitError(f"the {len(frames)} frames have {cells.positive.shape[0]} grid cells "
-                       f"inside {label!r} boxes: too few to fit")
+    cells = label_cells(frames, base, label)
     fitted = fit_colour(cells.positive, epsilon=epsilon, background=cells.background,
                         background_weight=background_weight,
                         background_components=background_components, seed=seed,
