@@ -48,6 +48,14 @@ MAX_TOTAL_COMPONENTS = 3
 LEGACY_ELONGATION_MAX = 2.0
 #: The longest profile name (a name is embedded in the camera's main.py).
 MAX_NAME = 64
+#: The most colour targets one profile holds (the packet's target id is one byte; main.py
+#: keeps every target's parameters in memory and the robot switches between them).
+MAX_TARGETS = 8
+#: The Nicla Vision's header UART is UART4 (``pyb.UART(4, baud)``); it has no other.
+UART_BUSES = (4,)
+UART_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
+#: ``binary``: the fixed-size packet of :mod:`balloon_cli.link`; ``line``: the USB text line.
+UART_FORMATS = ("binary", "line")
 
 Matrix2 = tuple[tuple[float, float], tuple[float, float]]
 
@@ -236,6 +244,10 @@ class Colour:
             of ``components``; mean and covariance then describe all samples together).
         components: the mixture's 1..MAX_COMPONENTS Gaussians (``mixture`` only).
         background: an optional background model that suppresses cells it explains better.
+        given_precision: a precision matrix P used as written instead of the derived
+            inv(covariance + epsilon*I) (``precision_given = true`` in the file): what
+            ``balloon profile import`` stores from a script that holds only P. Plain
+            gaussian models only; covariance is then inv(P), for plots and checks.
     """
 
     mean: tuple[float, float]
@@ -246,6 +258,7 @@ class Colour:
     model: str = "gaussian"
     components: tuple[Component, ...] = ()
     background: Background | None = None
+    given_precision: Matrix2 | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -287,6 +300,16 @@ class Colour:
                   f"{max(1, len(self.components))} colour components")
         for comp in self.components + (self.background.components if self.background else ()):
             _check_covariance("colour.components.covariance", comp.covariance, self.epsilon)
+        if self.given_precision is not None:
+            given = _matrix2("colour.precision", self.given_precision)
+            if given[0][1] != given[1][0] or not (
+                    given[0][0] > 0 and given[0][0] * given[1][1] - given[0][1] ** 2 > 0):
+                _fail("colour.precision", [list(r) for r in given],
+                      "must be symmetric positive definite (an inverse covariance)")
+            if not self.is_plain_gaussian:
+                _fail("colour.precision_given", True,
+                      'a given precision needs model = "gaussian" without a [colour.background]')
+            object.__setattr__(self, "given_precision", given)
 
     @property
     def is_plain_gaussian(self) -> bool:
@@ -301,8 +324,21 @@ class Colour:
 
     @property
     def precision(self) -> Matrix2:
-        """P = (covariance + epsilon * I)^-1, the matrix the camera script stores."""
+        """P = (covariance + epsilon * I)^-1, the matrix the camera script stores (or the
+        given precision, when the profile holds one)."""
+        if self.given_precision is not None:
+            return self.given_precision
         return inverse2(self.model_covariance)
+
+    @classmethod
+    def from_precision(cls, mean: tuple[float, float], precision: Matrix2,
+                       **kwargs: Any) -> Colour:
+        """A plain gaussian that uses `precision` exactly; covariance = inv(precision),
+        epsilon = 0 (a script such as the seed's stores P and not the samples)."""
+        p = _matrix2("colour.precision", precision)
+        cov = inverse2(p)
+        cov = (cov[0], (cov[0][1], cov[1][1]))  # exactly symmetric
+        return cls(mean=mean, covariance=cov, epsilon=0.0, given_precision=p, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -451,17 +487,105 @@ class Tracker:
         n("tracker.max_cov_trace", self.max_cov_trace, lo=0, lo_open=True)
 
 
+def _check_target_name(name: Any) -> None:
+    if not (isinstance(name, str) and 1 <= len(name) <= 32 and name[0].isalnum()
+            and all(c.isalnum() or c in "-_" for c in name) and name.isascii()):
+        _fail("colour.targets", name, "a target name is 1-32 ASCII letters, digits, - or _, "
+              "starting with a letter or digit (e.g. green)")
+
+
+@dataclass(frozen=True)
+class Target:
+    """One balloon colour the detector can look for: a name and its colour model.
+
+    A profile with one target keeps it in a plain ``[colour]`` table, named after the
+    profile; with several, each is ``[colour.targets.NAME]`` and ``[colour] active`` names
+    the one main.py starts with. The target's id (in the UART packet, and in the robot's
+    ``T<id>`` command) is its position in the file, from 0.
+    """
+
+    name: str
+    colour: Colour
+
+    def __post_init__(self) -> None:
+        _check_target_name(self.name)
+        if not isinstance(self.colour, Colour):
+            _fail(f"colour.targets.{self.name}", self.colour, "must be a colour model")
+
+
+@dataclass(frozen=True)
+class Uart:
+    """``[output.uart]``: the wire to the robot's flight controller.
+
+    Attributes:
+        bus: the UART (the Nicla Vision's header has only UART4).
+        baud: the line rate; 8N1, no flow control.
+        format: ``binary`` (the 24-byte packet of :mod:`balloon_cli.link`, default) or
+            ``line`` (the same checked text line as USB).
+    """
+
+    bus: int = 4
+    baud: int = 115200
+    format: str = "binary"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.bus, bool) or self.bus not in UART_BUSES:
+            _fail("output.uart.bus", self.bus,
+                  "must be " + " or ".join(map(str, UART_BUSES)) + " (the Nicla Vision's UART)")
+        if isinstance(self.baud, bool) or self.baud not in UART_BAUDS:
+            _fail("output.uart.baud", self.baud, "must be one of " + ", ".join(map(str, UART_BAUDS)))
+        if self.format not in UART_FORMATS:
+            _fail("output.uart.format", self.format, "must be one of " + ", ".join(UART_FORMATS))
+
+
+@dataclass(frozen=True)
+class Output:
+    """``[output]``: where main.py sends its per-frame result.
+
+    Attributes:
+        usb: the text line over USB (``balloon monitor``), default true.
+        uart: the robot link (``[output.uart]``), or None (default: no UART).
+    """
+
+    usb: bool = True
+    uart: Uart | None = None
+
+    def __post_init__(self) -> None:
+        _check_bool("output.usb", self.usb)
+        if not self.usb and self.uart is None:
+            _fail("output.usb", self.usb,
+                  "with usb = false main.py must send somewhere: add [output.uart]")
+
+
 @dataclass(frozen=True)
 class Profile:
-    """A whole profile. Build one with :meth:`new`, :func:`load` or :func:`from_dict`."""
+    """A whole profile. Build one with :meth:`new`, :func:`load` or :func:`from_dict`.
+
+    Attributes:
+        targets: the colour targets (none until `balloon fit` has run); see :class:`Target`.
+        active: the index of the target main.py starts with and `balloon eval` scores by
+            default.
+    """
 
     profile: ProfileInfo
-    colour: Colour | None = None
+    targets: tuple[Target, ...] = ()
     camera: Camera = field(default_factory=Camera)
     detector: Detector = field(default_factory=Detector)
     tracker: Tracker = field(default_factory=Tracker)
+    output: Output = field(default_factory=Output)
+    active: int = 0
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "targets", tuple(self.targets))
+        if len(self.targets) > MAX_TARGETS:
+            _fail("colour.targets", len(self.targets), f"at most {MAX_TARGETS} targets")
+        names = [t.name for t in self.targets]
+        if len(set(names)) != len(names):
+            _fail("colour.targets", names, "target names must be unique")
+        if isinstance(self.active, bool) or not isinstance(self.active, int) or not (
+                0 <= self.active < max(1, len(self.targets))):
+            _fail("colour.active", self.active, "must name one of the targets: "
+                  + (", ".join(names) or "(none)"))
         w, h = self.camera.resolution_wh
         d = self.detector
         if d.elongation_max > 1 and not self.profile.legacy:
@@ -487,43 +611,119 @@ class Profile:
     def name(self) -> str:
         return self.profile.name
 
-    def renamed(self, name: str) -> Profile:
-        """The same profile under another name."""
-        return dataclasses.replace(self, profile=dataclasses.replace(self.profile, name=name))
+    @property
+    def colour(self) -> Colour | None:
+        """The active target's colour model (None before `balloon fit`)."""
+        return self.targets[self.active].colour if self.targets else None
 
-    def with_colour(self, colour: Colour) -> Profile:
-        """The same profile with ``[colour]`` replaced; every other section is kept."""
-        return dataclasses.replace(self, colour=colour)
+    @property
+    def target_names(self) -> tuple[str, ...]:
+        return tuple(t.name for t in self.targets)
+
+    @property
+    def active_name(self) -> str | None:
+        return self.targets[self.active].name if self.targets else None
+
+    def target_index(self, name: str | int | None) -> int:
+        """The id of target `name` (None: the active one); a ProfileError names the choices."""
+        if name is None:
+            return self.active
+        if isinstance(name, int) and not isinstance(name, bool) and 0 <= name < len(self.targets):
+            return name
+        for i, t in enumerate(self.targets):
+            if t.name == name:
+                return i
+        raise ProfileError(f"profile {self.name!r} has no target {name!r}",
+                           hint="its targets: " + (", ".join(self.target_names) or
+                                                   "none yet (run balloon fit)"))
+
+    def with_active(self, name: str | int) -> Profile:
+        """The same profile starting with (and scoring) target `name`."""
+        return dataclasses.replace(self, active=self.target_index(name))
+
+    def renamed(self, name: str) -> Profile:
+        """The same profile under another name (a lone target named after it follows)."""
+        targets = self.targets
+        if len(targets) == 1 and targets[0].name == self.name:
+            try:
+                targets = (Target(name, targets[0].colour),)
+            except ProfileError:
+                pass  # a profile name that is not a valid target name: keep the target's
+        return dataclasses.replace(self, profile=dataclasses.replace(self.profile, name=name),
+                                   targets=targets)
+
+    def with_colour(self, colour: Colour, target: str | None = None) -> Profile:
+        """The same profile with one target's colour model replaced or added.
+
+        Args:
+            colour: the new model.
+            target: the target's name; None replaces the active target (or, in a profile
+                without targets, adds one named after the profile). A new name is appended.
+        """
+        targets = list(self.targets)
+        if target is None:
+            if targets:
+                targets[self.active] = Target(targets[self.active].name, colour)
+            else:
+                targets.append(Target(_default_target_name(self.name), colour))
+            return dataclasses.replace(self, targets=tuple(targets))
+        for i, t in enumerate(targets):
+            if t.name == target:
+                targets[i] = Target(target, colour)
+                break
+        else:
+            targets.append(Target(target, colour))
+        return dataclasses.replace(self, targets=tuple(targets))
 
     def with_gains(self, gains: Gains) -> Profile:
         """The same profile with ``[camera.gains]`` replaced."""
         return dataclasses.replace(self, camera=dataclasses.replace(self.camera, gains=gains))
 
-    def require_colour(self) -> Colour:
-        """The colour model, or a ProfileError telling the user to run `balloon fit`."""
-        if self.colour is None:
+    def require_colour(self, target: str | int | None = None) -> Colour:
+        """The colour model of `target` (None: the active one), or a ProfileError telling
+        the user to run `balloon fit`."""
+        if not self.targets:
             raise ProfileError(f"profile {self.name!r} has no [colour] model",
                                hint=f"run: balloon fit SAMPLES.csv -o {self.name}")
-        return self.colour
+        return self.targets[self.target_index(target)].colour
+
+
+def _default_target_name(profile_name: str) -> str:
+    """The name a profile's first target gets: the profile's, when it is a valid one."""
+    try:
+        _check_target_name(profile_name)
+        return profile_name
+    except ProfileError:
+        return "target"
 
 
 # --------------------------------------------------------------------------- TOML mapping
 
 _SECTIONS = {"profile": ProfileInfo, "colour": Colour, "camera": Camera, "detector": Detector,
-             "tracker": Tracker}
+             "tracker": Tracker, "output": Output}
 
 
 def _build(cls: type, section: str, table: Any) -> Any:
     if not isinstance(table, dict):
         _fail(section, table, "must be a table")
     names = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(table) - set(names) - ({"precision"} if cls is Colour else set()))
+    if cls is Colour:
+        names = [n for n in names if n != "given_precision"] + ["precision", "precision_given"]
+    unknown = sorted(set(table) - set(names))
     if unknown:
         raise ProfileError(f"unknown key {section}.{unknown[0]}",
                            hint="valid keys: " + ", ".join(names))
     kwargs = dict(table)
     if cls is Colour:
-        kwargs.pop("precision", None)  # derived; always recomputed from covariance + epsilon
+        # precision is derived (recomputed from covariance + epsilon), unless precision_given
+        given = kwargs.pop("precision_given", False)
+        precision = kwargs.pop("precision", None)
+        _check_bool("colour.precision_given", given)
+        if given:
+            if precision is None:
+                raise ProfileError("missing key colour.precision",
+                                   hint="precision_given = true needs precision = [[..], [..]]")
+            kwargs["given_precision"] = _matrix2("colour.precision", precision)
         missing = [k for k in ("mean", "covariance") if k not in kwargs]
         if missing:
             raise ProfileError(f"missing key colour.{missing[0]}",
@@ -557,6 +757,8 @@ def _build(cls: type, section: str, table: Any) -> Any:
                                    hint="each component needs weight, mean and covariance")
     if cls is Camera and "gains" in kwargs:
         kwargs["gains"] = _build(Gains, "camera.gains", kwargs["gains"])
+    if cls is Output and "uart" in kwargs:
+        kwargs["uart"] = _build(Uart, "output.uart", kwargs["uart"])
     if cls is ProfileInfo and "name" not in kwargs:
         raise ProfileError("missing key profile.name", hint="add name = \"...\" under [profile]")
     try:
@@ -595,41 +797,86 @@ def from_dict(data: dict[str, Any]) -> Profile:
             f"profile.schema_version = {info['schema_version']} is newer than this balloon "
             f"understands ({SCHEMA_VERSION})", hint="upgrade balloon")
     parts = {name: _build(cls, name, data[name]) for name, cls in _SECTIONS.items()
-             if name in data}
+             if name in data and name != "colour"}
+    info = parts["profile"]
+    if "colour" in data:
+        parts["targets"], parts["active"] = _build_targets(data["colour"], info.name)
     return Profile(**parts)
+
+
+def _build_targets(table: Any, profile_name: str) -> tuple[tuple[Target, ...], int]:
+    """``[colour]``: one model (a target named after the profile), or ``active`` and
+    ``[colour.targets.NAME]`` tables."""
+    if not isinstance(table, dict):
+        _fail("colour", table, "must be a table")
+    if "targets" not in table:
+        if "active" in table:
+            raise ProfileError("colour.active needs [colour.targets.NAME] tables",
+                               hint="a profile with one model keeps it in [colour] itself")
+        return (Target(_default_target_name(profile_name), _build(Colour, "colour", table)),), 0
+    extra = sorted(set(table) - {"targets", "active"})
+    if extra:
+        raise ProfileError(f"unknown key colour.{extra[0]} beside [colour.targets]",
+                           hint="with several targets [colour] holds only active = \"NAME\"; "
+                                "each model is a [colour.targets.NAME] table")
+    named = table["targets"]
+    if not isinstance(named, dict) or not named:
+        _fail("colour.targets", named, "must hold one [colour.targets.NAME] table per target")
+    targets = []
+    for name, model in named.items():
+        _check_target_name(name)
+        targets.append(Target(name, _build(Colour, f"colour.targets.{name}", model)))
+    active = table.get("active", targets[0].name)
+    index = [t.name for t in targets].index(active) if active in named else -1
+    if index < 0:
+        _fail("colour.active", active, "must name one of the targets: "
+              + ", ".join(t.name for t in targets))
+    return tuple(targets), index
 
 
 def to_dict(p: Profile) -> dict[str, Any]:
     """Plain-data form of a profile (what :func:`dump` writes and ``--json`` shows)."""
     out: dict[str, Any] = {"profile": dataclasses.asdict(p.profile)}
-    if p.colour is not None:
-        c = p.colour
-        out["colour"] = {
-            "model": c.model,
-            "mean": list(c.mean),
-            "covariance": [list(r) for r in c.covariance],
-            "epsilon": c.epsilon,
-            "precision": [list(r) for r in c.precision],
-            "n_samples": c.n_samples,
-        }
-        if c.sources:
-            out["colour"]["sources"] = [dataclasses.asdict(s) for s in c.sources]
-        if c.components:
-            out["colour"]["components"] = [_component_dict(k) for k in c.components]
-        if c.background is not None:
-            bg = c.background
-            out["colour"]["background"] = {
-                "weight": bg.weight, "n_samples": bg.n_samples,
-                "components": [_component_dict(k) for k in bg.components]}
-            if bg.sources:
-                out["colour"]["background"]["sources"] = [dataclasses.asdict(s)
-                                                          for s in bg.sources]
+    if p.targets:
+        if len(p.targets) == 1 and p.targets[0].name == _default_target_name(p.name):
+            out["colour"] = _colour_dict(p.targets[0].colour)
+        else:
+            out["colour"] = {"active": p.active_name,
+                             "targets": {t.name: _colour_dict(t.colour) for t in p.targets}}
     cam = {k: v for k, v in dataclasses.asdict(p.camera).items() if k != "gains"}
     if p.camera.gains is not None:
         cam["gains"] = dataclasses.asdict(p.camera.gains)
     out["camera"] = cam
     out["detector"] = dataclasses.asdict(p.detector)
     out["tracker"] = dataclasses.asdict(p.tracker)
+    if p.output != Output():  # the default (USB only) is not written, so old files stay as they are
+        out["output"] = {"usb": p.output.usb}
+        if p.output.uart is not None:
+            out["output"]["uart"] = dataclasses.asdict(p.output.uart)
+    return out
+
+
+def _colour_dict(c: Colour) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "model": c.model,
+        "mean": list(c.mean),
+        "covariance": [list(r) for r in c.covariance],
+        "epsilon": c.epsilon,
+        "precision": [list(r) for r in c.precision],
+        "n_samples": c.n_samples,
+    }
+    if c.given_precision is not None:
+        out["precision_given"] = True
+    if c.sources:
+        out["sources"] = [dataclasses.asdict(s) for s in c.sources]
+    if c.components:
+        out["components"] = [_component_dict(k) for k in c.components]
+    if c.background is not None:
+        bg = c.background
+        out["background"] = {"weight": bg.weight, "n_samples": bg.n_samples,
+                             "components": [_component_dict(k) for k in bg.components]}
+        if bg.sources:
+            out["background"]["sources"] = [dataclasses.asdict(s) for s in bg.sources]
     return out
 
 
@@ -637,9 +884,13 @@ _COMMENTS = {
     "profile": "legacy = true reproduces the seed's quirks exactly; false fixes them.",
     "colour": "2-D Gaussian in LAB A/B. precision = inv(covariance + epsilon*I) is derived: "
               "it is recomputed on load.",
+    "colour-given": "2-D Gaussian in LAB A/B. precision_given = true: precision is used as "
+                    "written (covariance = inv(precision), for plots).",
     "camera": "framesize: HQVGA (240x160) or QVGA (320x240).",
     "detector": "A cell counts when its confidence > threshold_factor / sensitivity.",
     "tracker": "Constant-velocity Kalman filter, state [x, y, vx, vy].",
+    "output": "usb: the text line for balloon monitor; [output.uart]: the robot link "
+              "(README, 'The robot link').",
 }
 
 
@@ -652,31 +903,33 @@ def _aot(rows: list[dict[str, Any]]) -> Any:
     return aot
 
 
+def _toml_table(table: dict[str, Any], comment: str | None = None) -> Any:
+    """A tomlkit table: nested dicts become sub-tables, lists of dicts arrays of tables."""
+    import tomlkit  # only to write (it keeps comments); reading uses tomllib
+
+    t = tomlkit.table()
+    if comment:
+        t.add(tomlkit.comment(comment))
+    for key, value in table.items():
+        if isinstance(value, dict):
+            t.add(key, _toml_table(value))
+        elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            t.add(key, _aot(value))
+        else:
+            t.add(key, value)
+    return t
+
+
 def dumps(p: Profile) -> str:
     """Render a profile as TOML text."""
     import tomlkit  # only to write (it keeps comments); reading uses tomllib
 
     doc = tomlkit.document()
     doc.add(tomlkit.comment(f"balloon profile {p.name!r}; edit with care, or let balloon write it."))
+    given = any(t.colour.given_precision is not None for t in p.targets)
     for section, table in to_dict(p).items():
-        t = tomlkit.table()
-        t.add(tomlkit.comment(_COMMENTS[section]))
-        for key, value in table.items():
-            if key in ("sources", "components"):
-                t.add(key, _aot(value))
-            elif key == "background":
-                b = tomlkit.table()
-                for bk, bv in value.items():
-                    b.add(bk, _aot(bv) if bk in ("sources", "components") else bv)
-                t.add(key, b)
-            elif key == "gains":
-                g = tomlkit.table()
-                for gk, gv in value.items():
-                    g.add(gk, gv)
-                t.add(key, g)
-            else:
-                t.add(key, value)
-        doc.add(section, t)
+        key = "colour-given" if section == "colour" and given else section
+        doc.add(section, _toml_table(table, _COMMENTS[key]))
     return tomlkit.dumps(doc)
 
 

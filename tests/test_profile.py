@@ -204,9 +204,15 @@ def profiles(draw):
     gains = draw(st.none() | st.builds(
         P.Gains, *([st.integers(0, 0x1FFF)] + [st.integers(0, 255)] * 11)))
     camera = P.Camera(framesize=draw(st.sampled_from(sorted(P.FRAMESIZES))), gains=gains)
+    target_names = draw(st.lists(st.from_regex(r"[a-z0-9][a-z0-9_-]{0,8}", fullmatch=True),
+                                 max_size=3, unique=True))
+    targets = tuple(P.Target(n, draw(colours())) for n in target_names)
+    uart = draw(st.none() | st.builds(P.Uart, st.just(4), st.sampled_from(P.UART_BAUDS),
+                                      st.sampled_from(P.UART_FORMATS)))
+    output = P.Output(usb=draw(st.booleans()) if uart else True, uart=uart)
     return P.Profile(profile=P.ProfileInfo(name=name, legacy=draw(st.booleans())),
-                     colour=draw(st.none() | colours()), camera=camera, detector=detector,
-                     tracker=tracker)
+                     targets=targets, camera=camera, detector=detector, tracker=tracker,
+                     output=output, active=draw(st.integers(0, max(0, len(targets) - 1))))
 
 
 @settings(max_examples=150, deadline=None)

@@ -69,6 +69,7 @@ def _render(report: EvalReport) -> None:
     d = report.to_dict()
     runs = [report] + ([report.compare] if report.compare is not None else [])
     table = Table(title=f"balloon eval (profile {report.profile}"
+                        f"{', target ' + report.target if report.target not in (None, report.profile) else ''}"
                         f"{', legacy' if report.legacy else ''})",
                   show_header=len(runs) > 1, title_justify="left")
     table.add_column(style="bold")
@@ -125,10 +126,14 @@ def _check_outputs(video: str, profile: str, truth: Path | None, csv_path: Path 
 
 
 def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
-            as_json: bool) -> None:
+            as_json: bool, target: str | None = None) -> None:
     from balloon_cli.scoring.scenes import score_boxes
 
-    report = score_boxes(video, boxes, profile, label=label, scene_gap=scene_gap)
+    from balloon_cli import profile as profiles
+
+    prof = profiles.load_named(profile)
+    report = score_boxes(video, boxes, prof if target is None else prof.with_active(target),
+                         label=label, scene_gap=scene_gap)
     if as_json:
         console.out.print_json(json.dumps(report.to_dict()))
         return
@@ -199,6 +204,9 @@ def eval_(
                                           "directory or glob of images."),
     profile: str = typer.Option(..., "--profile", "-p", help="Profile NAME "
                                                              "(./profiles/NAME.toml) or path."),
+    target: str = typer.Option(None, "--target", help="The colour target to look for, of a "
+                                                      "profile with several (e.g. purple) "
+                                                      "[default: its active one]."),
     csv_path: Path = typer.Option(None, "--csv", help="Write one CSV row per frame."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
     out: Path = typer.Option(None, "--out", help="Write an annotated mp4 (cells, blob, "
@@ -258,10 +266,10 @@ def eval_(
                             ("--truth-id", truth_id), ("--truth-label", truth_label)):
             if value is not None:
                 raise _usage(f"{flag} does not apply to still frames scored with a boxes CSV")
-        _stills(video, truth, profile, label, scene_gap, as_json)
+        _stills(video, truth, profile, label, scene_gap, as_json, target)
         return
     kwargs = dict(start=start, end=end, stride=stride, csv_path=csv_path, out_path=out,
-                  float32=float32)
+                  float32=float32, target=target)
     if truth is not None:
         kwargs.update(truth=truth, truth_id=truth_id, truth_label=truth_label,
                       margin_px=margin, plot_dir=plot)

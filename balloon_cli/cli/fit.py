@@ -50,6 +50,10 @@ def fit(
     holdout_every: int = typer.Option(0, "--holdout-every", min=0,
                                       help="Leave every n-th labelled frame out (for "
                                            "held-out scoring) [default: use all]."),
+    target: str = typer.Option(None, "--target", help="Add or replace this colour target of "
+                                                      "the profile (one profile may hold "
+                                                      "several, e.g. green and purple) "
+                                                      "[default: its active target]."),
     force: bool = typer.Option(False, "--force", help="Replace an existing --plot file."),
     strict: bool = typer.Option(False, "--strict", help="Treat a warning (grey passes, two "
                                                          "clusters, too few samples) as an "
@@ -58,7 +62,8 @@ def fit(
 ) -> None:
     """Fit a colour model of A/B samples (a 2-D Gaussian, or a mixture) into a profile TOML.
 
-    Only the profile's [colour] section is replaced; every other section is kept.
+    Only the profile's [colour] section is replaced; every other section is kept. With
+    --target, the profile holds several colour targets and the robot picks one at run time.
     """
     if not files and frames is None:
         raise typer.BadParameter("give sample files, or --frames DIR --boxes FILE",
@@ -66,9 +71,9 @@ def fit(
     from balloon_cli.colour.fit import fit_files, fit_target  # numpy, scipy: when fitting
     from balloon_cli.fsio import check_outputs
 
-    target = fit_target(files or [], output, frames=frames, label=label)
+    profile_path = fit_target(files or [], output, frames=frames, label=label)
     # -o updates the profile by design ([colour] only); it must not be one of the inputs
-    check_outputs({"--plot": plot, "-o": target},
+    check_outputs({"--plot": plot, "-o": profile_path},
                   [*(files or []), *(background or []), boxes, frames], force=force,
                   replaceable=("-o",), makes_parent=("-o",))
 
@@ -76,7 +81,7 @@ def fit(
                        plot=plot, model=model, components=components,
                        background=background or [], background_weight=background_weight,
                        frames=frames, boxes=boxes, label=label, holdout_every=holdout_every,
-                       strict=strict)
+                       strict=strict, target=target)
     data = report.to_dict()
     for w in report.warnings:
         console.warn(w.message)
@@ -86,7 +91,8 @@ def fit(
     skipped = report.samples.skipped_summary()
     if skipped:
         console.warn(skipped)
-    table = Table(title=escape(f"colour model → {data['profile']}"
+    where = data["profile"] + (f" target {data['target']}" if len(data["targets"]) > 1 else "")
+    table = Table(title=escape(f"colour model → {where}"
                                f" ({'created' if data['created'] else 'updated [colour]'})"),
                   show_header=False, title_justify="left")
     table.add_column(style="bold")

@@ -61,15 +61,18 @@ class FitReport:
     background_pass_share: float | None = None
     warnings: tuple[FitWarning, ...] = ()
     frames: int | None = None
+    target: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
         major, minor, angle = ellipse_axes(self.fit.model_covariance)
-        colour = self.profile.require_colour()
+        colour = self.profile.require_colour(self.target)
         return {
             "profile": str(self.profile_path),
             "created": self.created,
             "name": self.profile.name,
+            "target": self.target if self.target is not None else self.profile.active_name,
+            "targets": list(self.profile.target_names),
             "n_samples": self.fit.n_samples,
             "n_dropped": self.fit.n_dropped,
             "drop_reason": self.fit.drop_reason,
@@ -314,7 +317,8 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
               background_components: int | None = 1,
               frames: str | os.PathLike[str] | None = None,
               boxes: str | os.PathLike[str] | None = None, label: str = "green",
-              holdout_every: int = 0, seed: int = 0, strict: bool = False) -> FitReport:
+              holdout_every: int = 0, seed: int = 0, strict: bool = False,
+              target: str | None = None) -> FitReport:
     """Read sample files (or labelled frames), fit a colour model and write it into a profile.
 
     Steps: :func:`gather` the samples, :func:`fit_colour`, check the fit
@@ -330,6 +334,8 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
         frames, boxes, label, holdout_every: fit from labelled frames (see :func:`gather`;
             holdout_every leaves every n-th labelled frame out, 0 uses all).
         strict: a warning of the checks is an error: nothing is written.
+        target: the colour target to add or replace (a profile may hold several, e.g.
+            green and purple); None replaces the active one.
         epsilon, robust, model, components, background_weight, background_components, seed:
             see :func:`fit_colour`; background: sample files of what must not match.
 
@@ -345,14 +351,14 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
     if frames is None and not paths:
         raise FitError("no sample files", hint="balloon fit SAMPLES.csv, or --frames DIR "
                                                "--boxes labels.csv")
-    target = fit_target(paths, output, frames=frames, label=label)
+    path = fit_target(paths, output, frames=frames, label=label)
     existing_text: str | None = None
-    if target.exists():
-        existing = profiles.load(target)  # an invalid profile is reported, never overwritten
-        existing_text = target.read_text(encoding="utf-8")
+    if path.exists():
+        existing = profiles.load(path)  # an invalid profile is reported, never overwritten
+        existing_text = path.read_text(encoding="utf-8")
         base = existing.renamed(name) if name else existing
     else:
-        base = profiles.Profile.new(name or target.stem)
+        base = profiles.Profile.new(name or path.stem)
     got = gather(paths, base, background=background, frames=frames, boxes=boxes, label=label,
                  holdout_every=holdout_every)
     samples, bg_ab = got.samples, got.background
@@ -363,13 +369,13 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
                         sources=[profiles.Source(file=f, sha256=h) for f, h in samples.sources],
                         background_sources=got.background_sources)
     fit, colour = fitted.fit, fitted.colour
-    new = base.with_colour(colour)
+    new = base.with_colour(colour, target)
     threshold = new.detector.threshold
     from balloon_cli.colour.checks import check_fit
     from balloon_cli.colour.mixture import cell_pass
     from balloon_cli.pipeline import params_from_profile
 
-    params = params_from_profile(new)
+    params = params_from_profile(new, target)
     warnings = check_fit(samples.ab[fit.kept], params, frames=got.frames)
     if strict and warnings:
         raise FitError(f"--strict: {warnings[0].message}"
@@ -378,17 +384,17 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
     if existing_text is None:
         text = profiles.dumps(new)
     else:
-        text = profiles.replace_section_text(existing_text, new, "colour", origin=str(target))
+        text = profiles.replace_section_text(existing_text, new, "colour", origin=str(path))
         if name:
-            text = profiles.replace_section_text(text, new, "profile", origin=str(target))
+            text = profiles.replace_section_text(text, new, "profile", origin=str(path))
     png = None
     if plot is not None:
         from balloon_cli.colour.plot import fit_png
 
         png = fit_png(samples.ab, fit, threshold, title=f"profile {new.name!r}")
-    if profiles.loads(text, origin=str(target)) != new:  # pragma: no cover - a bug guard
-        raise ProfileError(f"internal error: {target} would not read back as written")
-    atomic_write_text(target, text)
+    if profiles.loads(text, origin=str(path)) != new:  # pragma: no cover - a bug guard
+        raise ProfileError(f"internal error: {path} would not read back as written")
+    atomic_write_text(path, text)
     plot_path = None
     if png is not None:
         plot_path = Path(plot)
@@ -397,11 +403,11 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
         float(np.mean(cell_pass(samples.ab, params)))
     bg_share = None if bg_ab is None or bg_ab.shape[0] == 0 else \
         float(np.mean(cell_pass(bg_ab, params)))
-    return FitReport(profile_path=target, created=existing_text is None, profile=new, fit=fit,
+    return FitReport(profile_path=path, created=existing_text is None, profile=new, fit=fit,
                      samples=samples, threshold=threshold, pass_share=share, plot_path=plot_path,
                      mixture=fitted.mixture, background_samples=0 if bg_ab is None else
                      int(bg_ab.shape[0]), background_pass_share=bg_share,
-                     warnings=warnings, frames=got.frames)
+                     warnings=warnings, frames=got.frames, target=target)
 
 
 def _pair(v: Any) -> tuple[float, float]:

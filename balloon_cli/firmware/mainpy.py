@@ -34,13 +34,20 @@ def main_context(profile: Profile) -> dict[str, Any]:
         ProfileError: the profile has no colour model, or its grid does not fit the frame.
     """
     gains = profile.camera.gains
+    profile.require_colour()
+    uart = profile.output.uart
     return {
         "profile_name": profile.name,
         "framesize": profile.camera.framesize,
         "fov_wide": bool(profile.camera.fov_wide),
         "gains": None if gains is None else {k: getattr(gains, k)
                                              for k in gains.__dataclass_fields__},
-        "params": params_from_profile(profile),
+        "target_names": list(profile.target_names),
+        "targets": [params_from_profile(profile, i) for i in range(len(profile.targets))],
+        "active": profile.active,
+        "output": {"usb": bool(profile.output.usb),
+                   "uart": None if uart is None else {"bus": uart.bus, "baud": uart.baud,
+                                                      "format": uart.format}},
         "portable": portable_source(),
     }
 

@@ -41,6 +41,8 @@ class Detector:
             available, the default; False = the ``.py`` files; results are identical).
         float32: decide in single precision, as the Nicla's MicroPython does
             (:mod:`balloon_cli.pipeline.float32`; pure Python, several times slower).
+        target: the colour target to look for (name or id; None: the profile's active
+            one); :meth:`select_target` switches, as the robot's ``T<id>`` command does.
 
     Example:
         >>> det = Detector(profile)                       # doctest: +SKIP
@@ -50,19 +52,36 @@ class Detector:
     """
 
     def __init__(self, profile: Profile, *, board: str = "nicla",
-                 compiled: bool | None = None, float32: bool = False) -> None:
+                 compiled: bool | None = None, float32: bool = False,
+                 target: str | int | None = None) -> None:
         self.profile = profile
         self._compiled = compiled
         self.float32 = bool(float32)
         self._mods = self._decisions()
-        self.params: dict[str, Any] = params_from_profile(profile)
-        # What the decisions read: the same numbers, as float32 on the float32 path.
-        self._dparams = to_float32(self.params) if self.float32 else self.params
+        self._use_target(target)
         self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
         self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board)
         self._blobs = MaskBlobs(self.params)
         self._board = board
         self.reset()
+
+    def _use_target(self, target: str | int | None) -> None:
+        self.target: int = self.profile.target_index(target)
+        self.params: dict[str, Any] = params_from_profile(self.profile, self.target)
+        # What the decisions read: the same numbers, as float32 on the float32 path.
+        self._dparams = to_float32(self.params) if self.float32 else self.params
+
+    def select_target(self, target: str | int) -> None:
+        """Look for another colour target from the next frame on, as main.py does when the
+        robot sends ``T<id>``: the confidence grid and the track start afresh (the frame
+        count goes on). Selecting the current target changes nothing."""
+        index = self.profile.target_index(target)
+        if index == self.target:
+            return
+        next_index = self._next_index
+        self._use_target(index)
+        self.reset()
+        self._next_index = next_index
 
     def _decisions(self) -> Any:
         return float32_modules() if self.float32 else portable_modules(self._compiled)

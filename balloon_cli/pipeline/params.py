@@ -26,11 +26,13 @@ PARAM_KEYS = (
 MODEL_PARAM_KEYS = ("components", "background", "bg_weight", "threshold_m2")
 
 
-def params_from_profile(profile: Profile) -> dict[str, Any]:
+def params_from_profile(profile: Profile, target: str | int | None = None) -> dict[str, Any]:
     """Build the decision parameters of `profile` (numbers, bools and lists only).
 
     Args:
         profile: a profile with a ``[colour]`` model.
+        target: the colour target (name or id; None: the active one). Targets share every
+            parameter but the colour model's.
 
     Returns:
         A dict with the keys of :data:`PARAM_KEYS`; e.g. ``params["cell_w"]`` is
@@ -43,7 +45,7 @@ def params_from_profile(profile: Profile) -> dict[str, Any]:
         >>> params_from_profile(p)["threshold"]  # doctest: +SKIP
         0.12962962962962962
     """
-    colour = profile.require_colour()
+    colour = profile.require_colour(target)
     det, trk = profile.detector, profile.tracker
     legacy = bool(profile.profile.legacy)
     width, height = profile.camera.resolution_wh

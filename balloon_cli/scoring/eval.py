@@ -106,6 +106,8 @@ class EvalReport:
     frames_declared: int | None = None
     #: labelled frames of the truth file inside the selection that were not evaluated.
     truth_unscored: int = 0
+    #: the colour target that was looked for (the profile's active one unless chosen).
+    target: str | None = None
 
     @property
     def resized(self) -> bool:
@@ -116,8 +118,8 @@ class EvalReport:
         """JSON-ready summary; ``scores``, ``truth``, ``compare`` and ``plots`` only when
         they apply."""
         d: dict[str, Any] = {
-            "source": self.source, "profile": self.profile, "legacy": self.legacy,
-            "resolution": list(self.resolution_wh), "input_size": list(self.input_size_wh),
+            "source": self.source, "profile": self.profile, "target": self.target,
+            "legacy": self.legacy, "resolution": list(self.resolution_wh), "input_size": list(self.input_size_wh),
             "resized": self.resized, "frames": self.frames,
             "frames_detected": self.frames_detected, "frames_tracking": self.frames_tracking,
             "lock_switches": self.lock_switches, "switch_distance": self.switch_distance,
@@ -241,7 +243,7 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
              truth_id: int | None = None, truth_label: str | None = None,
              margin_px: float = metrics.DEFAULT_MARGIN_PX, compare_legacy: bool = False,
              plot_dir: str | os.PathLike[str] | None = None,
-             float32: bool = False) -> EvalReport:
+             float32: bool = False, target: str | None = None) -> EvalReport:
     """Run the detector over every selected frame of `source`.
 
     Args:
@@ -267,6 +269,8 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
             comparing.
         float32: decide in single precision as the camera's MicroPython does
             (:mod:`balloon_cli.pipeline.float32`; pure Python, slower).
+        target: the colour target to look for, of a profile with several (default: its
+            active one).
 
     Returns:
         The :class:`EvalReport`.
@@ -278,6 +282,8 @@ def evaluate(source: str | os.PathLike[str], profile: profiles.Profile | str | o
         OutputError: a file cannot be written.
     """
     prof = profile if isinstance(profile, profiles.Profile) else profiles.load_named(profile)
+    if target is not None:
+        prof = prof.with_active(target)
     table = truth
     if truth is not None and not isinstance(truth, truths.TruthTable):
         table = truths.load(truth, truth_id=truth_id, truth_label=truth_label)
@@ -388,8 +394,8 @@ def _run(source: str | os.PathLike[str], prof: profiles.Profile,
                                               detector.resolution_wh, margin_px, str(source),
                                               (start, end, stride))
     return EvalReport(
-        source=str(source), profile=prof.name, legacy=prof.profile.legacy,
-        resolution_wh=detector.resolution_wh, input_size_wh=src.size_wh,
+        source=str(source), profile=prof.name, target=prof.active_name,
+        legacy=prof.profile.legacy, resolution_wh=detector.resolution_wh, input_size_wh=src.size_wh,
         frames=summary.frames, frames_detected=summary.detected,
         frames_tracking=summary.tracking, lock_switches=summary.switches,
         switch_distance=dist, jitter_median=median, jitter_p95=p95,

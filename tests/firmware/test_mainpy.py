@@ -50,7 +50,10 @@ def test_embeds_params_and_the_portable_code_verbatim():
     tree = ast.parse(source)
     values = {t.id: node.value for node in tree.body if isinstance(node, ast.Assign)
               for t in node.targets if isinstance(t, ast.Name)}
-    assert ast.literal_eval(values["PARAMS"]) == params_from_profile(profile)
+    assert ast.literal_eval(values["TARGETS"]) == [params_from_profile(profile)]
+    assert ast.literal_eval(values["TARGET_NAMES"]) == list(profile.target_names)
+    assert ast.literal_eval(values["ACTIVE"]) == 0
+    assert ast.literal_eval(values["OUTPUT"]) == {"usb": True, "uart": None}
     assert ast.literal_eval(values["GAINS"]) is None
     assert ast.literal_eval(values["PROFILE"]) == "green"
     assert "getattr(_csi, 'HQVGA')" in source and "cam_fov_wide(True)" in source
@@ -91,7 +94,7 @@ def test_a_profile_name_cannot_inject_code(name):
     assert len(names) == 1 and ast.literal_eval(names[0]) == name
     imports = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
                for alias in node.names}
-    assert imports == {"csi", "sensor", "time", "image", "math"}
+    assert imports == {"csi", "sensor", "time", "image", "math", "struct"}
 
 
 def test_syntax_micropython_lacks_is_refused():

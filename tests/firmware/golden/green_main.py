@@ -14,6 +14,10 @@
 # bx..bh  bounding box of the blob chosen this frame; score its score (str() of the float);
 #         all five empty when no blob was chosen
 # check   CRC-16/CCITT-FALSE of the bytes of the line before ",<check>" (drops garbled lines)
+# USB output is off with [output] usb = false. With [output.uart] the same frame goes to the
+# robot over the UART, as the 24-byte packet of balloon_cli.link (format "binary") or as the
+# line above (format "line"), and the robot selects the target with "T<id>\n" (README, "The
+# robot link"); a switch starts the new target with an empty confidence grid and no track.
 # --- camera set-up shim (balloon <version>) ----------------------------------
 # OpenMV v4.8+ has the csi.CSI object API; older firmware (and v4.6-4.7, where csi is only an
 # alias) has the function-style sensor module. Bind the calls we need once.
@@ -129,12 +133,95 @@ def crc16(data):
         crc = ((crc << 4) & 0xFFFF) ^ t[(crc >> 12) ^ (byte >> 4)]
         crc = ((crc << 4) & 0xFFFF) ^ t[(crc >> 12) ^ (byte & 15)]
     return crc
+# The robot link (balloon_cli/link.py has the byte table and the host decoder; the C one is
+# firmware_templates/balloon_link.h). One 24-byte little-endian packet per frame over UART:
+#   BA 11 | ver=1 | flags (bit0 tracking, bit1 blob) | target | dt ms (<= 255) | frame u16 |
+#   x i16 | y i16 | r u16 (1/16 px, round(v*16) clamped; 0 when not tracking) |
+#   bx by bw bh u16 (0 when no blob) | CRC-16/CCITT-FALSE of the 22 bytes before it
+# and the command line from the robot: "T<id>\n" (or \r\n), one digit 0..7, selects a target.
+# Needs crc16() (_crc16.py.j2, included before this).
+import struct
+
+
+def link_q16(v, lo, hi):
+    # round(v * 16) clamped to lo..hi; NaN -> 0 (never raises on a float or an int)
+    v = v * 16
+    if v >= hi:
+        return hi
+    if v <= lo:
+        return lo
+    if v != v:
+        return 0
+    return round(v)
+
+
+def link_packet(n, dt, tracking, x, y, r, box, target):
+    flags = 0
+    qx = 0
+    qy = 0
+    qr = 0
+    if tracking:
+        flags = 1
+        qx = link_q16(x, -32768, 32767)
+        qy = link_q16(y, -32768, 32767)
+        qr = link_q16(r, 0, 65535)
+    bx = 0
+    by = 0
+    bw = 0
+    bh = 0
+    if box is not None:
+        flags |= 2
+        bx = box[0]
+        by = box[1]
+        bw = box[2]
+        bh = box[3]
+    if dt is None or dt < 0:
+        dt = 0
+    elif dt > 255:
+        dt = 255
+    body = struct.pack("<BBBBBBHhhHHHHH", 0xBA, 0x11, 1, flags, target, dt, n & 0xFFFF,
+                       qx, qy, qr, bx, by, bw, bh)
+    return body + struct.pack("<H", crc16(body))
+
+
+def link_poll(uart, pending):
+    # Read the command bytes waiting on `uart`; returns (the id of the last valid T<id> line
+    # completed, or -1; the unfinished line to pass back next frame, at most 32 bytes).
+    n = uart.any()
+    if not n:
+        return -1, pending
+    data = uart.read(n)
+    if not data:
+        return -1, pending
+    buf = bytes(pending) + data
+    found = -1
+    start = 0
+    while True:
+        i = buf.find(b"\n", start)
+        if i < 0:
+            break
+        m = i - start
+        if m == 3 and buf[i - 1] == 13:
+            m = 2
+        if m == 2 and buf[start] == 84:
+            d = buf[start + 1] - 48
+            if 0 <= d < 8:
+                found = d
+        start = i + 1
+    rest = buf[start:]
+    if len(rest) > 32:
+        rest = rest[-32:]
+    return found, rest
 
 import image
 
 PROFILE = 'green'
 GAINS = None
-PARAMS = {'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-12.330472103004292, 16.646638054363375], 'precision': [[0.04682776803537824, 0.019681723803804632], [0.019681723803804632, 0.02329706948756467]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'highlight_min': 85, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0, 'components': [[-12.330472103004292, 16.646638054363375, 0.2163972459052523, 0.09095182205979695, 0.12257583592033017]], 'background': [[-1.0835507516461673, 3.4744067586035534, 0.24271873108764588, 0.018267979751419958, 0.1383747661526406]], 'bg_weight': 2.5, 'threshold_m2': 5.596991885890475}
+# One parameter dict per colour target (they differ only in the colour model), by target id.
+TARGET_NAMES = ['green']
+TARGETS = [{'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-12.330472103004292, 16.646638054363375], 'precision': [[0.04682776803537824, 0.019681723803804632], [0.019681723803804632, 0.02329706948756467]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'highlight_min': 85, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0, 'components': [[-12.330472103004292, 16.646638054363375, 0.2163972459052523, 0.09095182205979695, 0.12257583592033017]], 'background': [[-1.0835507516461673, 3.4744067586035534, 0.24271873108764588, 0.018267979751419958, 0.1383747661526406]], 'bg_weight': 2.5, 'threshold_m2': 5.596991885890475}]
+ACTIVE = 0
+OUTPUT = {'usb': True, 'uart': None}
 
 # The seed's white-balance gains written to 0xAD/0xAE/0xAF (page 0; unverified registers).
 R_GAIN = 84
@@ -757,7 +844,8 @@ def decide_frame(conf, state, blobs, params, highlight=None):
 
 # --- the detector loop ----------------------------------------------------------------------
 def run():
-    p = PARAMS
+    active = ACTIVE
+    p = TARGETS[active]
     rows = p["grid_rows"]
     cols = p["grid_cols"]
     cw = p["cell_w"]
@@ -775,15 +863,25 @@ def run():
     conf = new_confidence_grid(p)
     state = kf_new(p)
     clock = time.clock()
+    usb = OUTPUT["usb"]
+    uart = None
+    binary = False
+    pending = b""
+    if OUTPUT["uart"] is not None:
+        from pyb import UART
+        uart = UART(OUTPUT["uart"]["bus"], OUTPUT["uart"]["baud"])
+        binary = OUTPUT["uart"]["format"] == "binary"
     print("BALLOON-MAIN", repr({"format": 2, "profile": PROFILE, "width": p["width"],
-                                "height": p["height"], "legacy": p["legacy"]}))
+                                "height": p["height"], "legacy": p["legacy"],
+                                "targets": TARGET_NAMES, "target": active}))
     n = 0
     last = None
     while True:
         clock.tick()
         img = cam_snapshot()
         now = time.ticks_ms()
-        dt = "" if last is None else str(time.ticks_diff(now, last))
+        dt_ms = None if last is None else time.ticks_diff(now, last)
+        dt = "" if dt_ms is None else str(dt_ms)
         last = now
         # measure: the A/B means of every grid cell (integers on the board)
         means = []
@@ -815,18 +913,38 @@ def run():
                 return img.get_statistics(roi=(box[0], box[1], box[2], box[3])).l_max()
         state, out = decide_frame(conf, state, blobs, p, highlight)
         index = out[0]
-        line = "F," + str(n) + "," + dt + ","
-        if state.tracking:
-            line += "1," + str(out[2]) + "," + str(out[3]) + "," + str(out[4]) + ","
-        else:
-            line += "0,,,,"
-        if index >= 0:
-            b = blobs[index]
-            line += (str(b[0]) + "," + str(b[1]) + "," + str(b[2]) + "," + str(b[3]) + ","
-                     + str(out[1]))
-        else:
-            line += ",,,,"
-        print(line + "," + str(crc16(line.encode())))
+        if usb or not binary:
+            line = "F," + str(n) + "," + dt + ","
+            if state.tracking:
+                line += "1," + str(out[2]) + "," + str(out[3]) + "," + str(out[4]) + ","
+            else:
+                line += "0,,,,"
+            if index >= 0:
+                b = blobs[index]
+                line += (str(b[0]) + "," + str(b[1]) + "," + str(b[2]) + "," + str(b[3]) + ","
+                         + str(out[1]))
+            else:
+                line += ",,,,"
+            line += "," + str(crc16(line.encode()))
+            if usb:
+                print(line)
+        if uart is not None:
+            # 8N1 without flow control: the write never waits for a reader (README)
+            if binary:
+                box = None if index < 0 else blobs[index]
+                uart.write(link_packet(n, dt_ms, state.tracking, out[2], out[3], out[4], box,
+                                       active))
+            else:
+                uart.write(line + "\n")
+            chosen, pending = link_poll(uart, pending)
+            if 0 <= chosen < len(TARGETS) and chosen != active:
+                active = chosen
+                p = TARGETS[active]
+                conf = new_confidence_grid(p)
+                state = kf_new(p)
+                if usb:
+                    print("BALLOON-TARGET", repr({"frame": n + 1, "target": active,
+                                                  "name": TARGET_NAMES[active]}))
         # the seed's overlays: cross at the track, uncertainty circle, frame rate
         if state.tracking:
             tx = int(out[2])
