@@ -11,8 +11,9 @@ On the command line that is::
     balloon fit --frames FRAMES --boxes labels.csv --label green \\
         --background-weight 2.5 -o myvenue
 
-``python -m balloon_cli.scoring.recipe --write`` remakes ``profiles/green.toml`` and
-``profiles/purple.toml`` from ``../shared/data/nicla_frames`` and
+``python -m balloon_cli.scoring.recipe --write`` remakes ``profiles/green.toml``,
+``profiles/purple.toml`` and ``profiles/balloons.toml`` (both targets, the UART packet on)
+from ``../shared/data/nicla_frames`` and
 ``tests/data/nicla_boxes.csv`` (a maintainer's step; tests/scoring/test_recipe.py checks
 that the shipped files are what it makes).
 """
@@ -35,8 +36,9 @@ HIGHLIGHT_MIN = 85
 REPO = Path(__file__).resolve().parents[2]
 FRAMES = REPO.parent / "shared" / "data" / "nicla_frames"
 BOXES = REPO / "tests" / "data" / "nicla_boxes.csv"
-#: The shipped profiles: file name -> target label.
-SHIPPED = {"green": "green", "purple": "purple"}
+#: The shipped profiles: file name -> the labels of its targets. ``balloons`` is the one for
+#: the robot: both competition colours, green first, and the UART packet on.
+SHIPPED = {"green": ("green",), "purple": ("purple",), "balloons": ("green", "purple")}
 
 
 def base_profile(name: str) -> profiles.Profile:
@@ -53,23 +55,42 @@ def make(frames: Sequence[LabelledFrame], label: str, name: str | None = None,
                                background_weight=BACKGROUND_WEIGHT, sources=sources)
 
 
-def header(label: str) -> str:
+def make_targets(frames: Sequence[LabelledFrame], labels: Sequence[str], name: str,
+                 sources: Sequence[profiles.Source] = ()) -> profiles.Profile:
+    """One profile holding the recipe's model of every label as a target (in that order),
+    with the UART packet on beside USB: the robot selects the colour at run time."""
+    p = base_profile(name)
+    for label in labels:
+        p = p.with_colour(make(frames, label, sources=sources).require_colour(), label)
+    return dataclasses.replace(p, output=profiles.Output(usb=True, uart=profiles.Uart()))
+
+
+def header(labels: Sequence[str]) -> str:
     """The comment the shipped profile starts with: how it was made."""
+    label = labels[0] if len(labels) == 1 else "/".join(labels)
+    fit = (f"# --label {label} --background-weight {BACKGROUND_WEIGHT:g})\n" if len(labels) == 1
+           else f"# --label L --background-weight {BACKGROUND_WEIGHT:g} --target L for L in "
+                f"{', '.join(labels)}; [output.uart] on)\n")
     return (f"# The recommended {label} profile, made by `python -m balloon_cli.scoring.recipe "
             f"--write`:\n"
             f"# the colour model fitted from the cells of every '{label}' box of the 92 "
             f"labelled real Nicla frames\n"
             f"# (tests/data/nicla_boxes.csv; = balloon fit --frames ../shared/data/"
             f"nicla_frames --boxes tests/data/nicla_boxes.csv\n"
-            f"# --label {label} --background-weight {BACKGROUND_WEIGHT:g}) and "
-            f"detector.highlight_min = {HIGHLIGHT_MIN}. Scores: README, 'Results on real "
+            + fit +
+            f"# and detector.highlight_min = {HIGHLIGHT_MIN}. Scores: README, 'Results on real "
             f"Nicla Vision frames'.\n")
 
 
-def render(label: str, name: str, frames: Sequence[LabelledFrame],
+def render(name: str, frames: Sequence[LabelledFrame],
            sources: Sequence[profiles.Source] = ()) -> str:
-    """The shipped file's text for `label`."""
-    return header(label) + profiles.dumps(make(frames, label, name, sources))
+    """The text of shipped profile `name` (see :data:`SHIPPED`)."""
+    labels = SHIPPED[name]
+    if len(labels) == 1:
+        profile = make(frames, labels[0], name, sources)
+    else:
+        profile = make_targets(frames, labels, name, sources)
+    return header(labels) + profiles.dumps(profile)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -84,8 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     table = load_boxes(BOXES)
     frames = load_frames(FRAMES, table)
     sources = [profiles.Source(file=BOXES.name, sha256=table.sha256)]
-    for name, label in SHIPPED.items():
-        text = render(label, name, frames, sources)
+    for name in SHIPPED:
+        text = render(name, frames, sources)
         path = REPO / "profiles" / f"{name}.toml"
         if args.write:
             atomic_write_text(path, text)

@@ -57,13 +57,20 @@ def test_purple_made_the_same_way(data):
     assert made.targets == 51
 
 
-@pytest.mark.parametrize("name,label", sorted(recipe.SHIPPED.items()))
-def test_the_shipped_profiles_are_what_the_recipe_makes(data, name, label):
+@pytest.mark.parametrize("name", sorted(recipe.SHIPPED))
+def test_the_shipped_profiles_are_what_the_recipe_makes(data, name):
     table, frames, _ = data
-    text = recipe.render(label, name, frames,
-                         [P.Source(file="nicla_boxes.csv", sha256=table.sha256)])
+    text = recipe.render(name, frames, [P.Source(file="nicla_boxes.csv", sha256=table.sha256)])
     path = REPO / "profiles" / f"{name}.toml"
     assert P.loads(text) == P.load(path)
     assert path.read_text(encoding="utf-8") == text, \
         "remake it: python -m balloon_cli.scoring.recipe --write"
     assert P.load(path).detector.highlight_min == recipe.HIGHLIGHT_MIN
+    assert P.load(path).target_names == recipe.SHIPPED[name]
+
+
+def test_the_two_target_profile_holds_the_single_profiles_models():
+    both = P.load(REPO / "profiles" / "balloons.toml")
+    for label in ("green", "purple"):
+        assert both.require_colour(label) == P.load(REPO / "profiles" / f"{label}.toml").colour
+    assert both.active_name == "green" and both.output.uart == P.Uart(4, 115200, "binary")
