@@ -196,11 +196,13 @@ def emulate(
     """Serve an emulated Nicla Vision on a pseudo-terminal until Ctrl-C.
 
     Other tools connect to the printed device, e.g. mpremote connect /dev/pts/N, or
-    balloon sample --port /dev/pts/N.
+    balloon sample --port /dev/pts/N. The camera's header UART (UART4, the wire to the
+    robot's flight controller) is served on a second pty, printed on the next line: open it
+    at the baud rate the camera's script uses (115200 until a tool sets another).
     """
     import time
 
-    from balloon_cli.device.emulator import serve_pty
+    from balloon_cli.device.emulator import PtyServer, serve_pty
     from balloon_cli.errors import OutputError, VideoError
 
     if video is not None and "%" not in str(video) and not video.exists():
@@ -217,13 +219,21 @@ def emulate(
                            flash_dir=str(flash) if flash else None)
     except ValueError as exc:   # the emulator cannot read the video
         raise VideoError(str(exc)) from None
+    try:
+        uart = PtyServer(server.board, bus="uart")
+    except BaseException:
+        server.stop()
+        raise
     console.out.print(server.path, markup=False)
+    console.out.print(f"UART4 (robot side): {uart.path}", markup=False)
     console.err.print(f"emulated Nicla Vision on {server.path} (serial "
-                       f"{server.board.serial_number}); Ctrl-C stops it", markup=False)
+                       f"{server.board.serial_number}), its UART4 on {uart.path}; Ctrl-C "
+                       f"stops it", markup=False)
     try:
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:  # Ctrl-C is how this command normally ends: exit 0
         console.err.print("emulator stopped", markup=False)
     finally:
+        uart.stop()
         server.stop()

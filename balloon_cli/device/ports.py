@@ -155,8 +155,12 @@ def check_baudrate(baudrate: int) -> None:
                           f"use the default {DEFAULT_BAUDRATE} baud")
 
 
-def open_port(device: str, baudrate: int = DEFAULT_BAUDRATE, *, timeout: float = 0.05):
+def open_port(device: str, baudrate: int = DEFAULT_BAUDRATE, *, timeout: float = 0.05,
+              check: bool = True):
     """Open ``device`` (a path or any pyserial URL, including ``emu://``) for the raw REPL.
+
+    ``check=False`` skips the refusal of the camera's special USB rates (for a UART, where
+    921600 is only a line rate).
 
     Returns:
         an open pyserial port object.
@@ -165,7 +169,8 @@ def open_port(device: str, baudrate: int = DEFAULT_BAUDRATE, *, timeout: float =
         DeviceError: a refused baud rate, no such port, permission denied (with the ``dialout``
             hint on Linux), or the port is busy.
     """
-    check_baudrate(baudrate)
+    if check:
+        check_baudrate(baudrate)
     from . import protocol_emu  # noqa: F401  (registers emu:// even if only this module is used)
 
     try:

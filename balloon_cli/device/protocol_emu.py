@@ -15,7 +15,17 @@ URL options (all optional):
     serial=HEX24        attach to an already running emulated board with this serial number
     keep=1              leave the board powered when the port is closed
     realtime=1          time.sleep_ms also sleeps in wall time
-    drop=P corrupt=P garbage=P seed=N disconnect_after=N   fault injection (device → host)
+    bus=usb|uart        usb (default): the board's USB CDC port (its REPL); uart: the robot's
+                        end of the header UART (UART4) of the running board named by
+                        serial=HEX24 (one opened with keep=1, or by ``balloon emulate``)
+    drop=P corrupt=P garbage=P seed=N disconnect_after=N   fault injection (device → host;
+                        with bus=uart, on the camera → robot bytes of that UART link)
+
+With ``bus=uart`` the port is the flight controller's UART: the camera's ``uart.write()``
+bytes arrive here, what is written here reaches the camera's ``uart.read()``. Pass the baud
+rate the camera's script uses (``serial_for_url(url, baudrate=115200)``): pyserial's default
+is 9600, and a baud rate other than the camera's reads garbage, as on a real wire (see
+:mod:`balloon_cli.device.emulator.uart`). Closing it unplugs the wire; the board runs on.
 """
 
 from __future__ import annotations
@@ -33,8 +43,11 @@ from .emulator.faults import Faults
 
 _FLOAT_OPTIONS = ("fps", "drop", "corrupt", "garbage")
 _INT_OPTIONS = ("seed", "disconnect_after")
-_KNOWN = {"video", "raw_paste", "flash", "pid", "uid", "serial", "keep", "realtime",
+_KNOWN = {"video", "raw_paste", "flash", "pid", "uid", "serial", "keep", "realtime", "bus",
           *_FLOAT_OPTIONS, *_INT_OPTIONS}
+#: Options that make a new board: meaningless on the UART of a running one.
+_BOARD_OPTIONS = ("video", "fps", "raw_paste", "flash", "pid", "uid", "keep", "realtime")
+BUSES = ("usb", "uart")
 _USAGE = 'expected "emu://nicla[?video=PATH&fps=N&raw_paste=0&serial=UID&...]"'
 
 
@@ -65,6 +78,10 @@ def parse_url(url: str) -> dict:
                 options[key] = int(value)
             elif key == "pid":
                 options[key] = int(value, 0)
+            elif key == "bus":
+                if value.lower() not in BUSES:
+                    raise ValueError(value)
+                options[key] = value.lower()
             elif key in ("raw_paste", "keep", "realtime"):
                 if value.lower() not in ("0", "1", "true", "false", "yes", "no"):
                     raise ValueError(value)
@@ -72,7 +89,20 @@ def parse_url(url: str) -> dict:
             else:
                 options[key] = value
         except ValueError:
-            raise SerialException(f"{_USAGE}: bad value {value!r} for option {key!r}") from None
+            hint = " (bus is usb or uart)" if key == "bus" else ""
+            raise SerialException(f"{_USAGE}: bad value {value!r} for option {key!r}{hint}") \
+                from None
+    if options.get("bus") == "uart":
+        if "serial" not in options:
+            raise SerialException(
+                f"{_USAGE}: bus=uart needs serial=UID of a running emulated board (one opened "
+                f"with keep=1, or served by `balloon emulate`), e.g. "
+                f"emu://nicla?serial=UID&bus=uart")
+        extra = [key for key in _BOARD_OPTIONS if key in options]
+        if extra:
+            raise SerialException(
+                f"{_USAGE}: option {extra[0]!r} makes a new board; it does not apply to "
+                f"bus=uart (the UART of the running board serial={options['serial']})")
     return options
 
 
@@ -94,12 +124,17 @@ def emu_url(video: str | None = None, **options) -> str:
     return "emu://nicla" + ("?" + "&".join(parts) if parts else "")
 
 
+def faults_from_options(options: dict) -> Faults:
+    """The fault injection the parsed URL options ask for (none by default)."""
+    return Faults(drop=options.get("drop", 0.0), corrupt=options.get("corrupt", 0.0),
+                  garbage=options.get("garbage", 0.0), seed=options.get("seed", 0),
+                  disconnect_after=options.get("disconnect_after"))
+
+
 def board_from_options(options: dict) -> Emulator:
     """Create and power on a new emulated board from parsed URL options."""
     try:
-        faults = Faults(drop=options.get("drop", 0.0), corrupt=options.get("corrupt", 0.0),
-                        garbage=options.get("garbage", 0.0), seed=options.get("seed", 0),
-                        disconnect_after=options.get("disconnect_after"))
+        faults = faults_from_options(options)
         board = Emulator(video=options.get("video"), fps=options.get("fps"),
                          raw_paste=options.get("raw_paste", True), flash_dir=options.get("flash"),
                          serial_number=options.get("uid"), pid=options.get("pid", 0x045F),
@@ -142,6 +177,9 @@ class Serial(SerialBase):
             raise SerialException("Port must be configured before it can be used.")
         options = parse_url(self._port)
         self._keep = options.get("keep", False)
+        if options.get("bus") == "uart":
+            self._open_uart(options)
+            return
         if self._board is None or not self._board.powered:
             if "serial" in options:
                 board = registry.find(options["serial"])
@@ -156,6 +194,24 @@ class Serial(SerialBase):
             self._link = self._board.attach()
         except LinkDown as exc:
             raise SerialException(f"could not open port {self._port}: {exc}") from None
+        self.is_open = True
+        self._applied_baudrate = None
+        self._reconfigure_port()
+
+    def _open_uart(self, options: dict) -> None:
+        """Plug the robot's end of the header UART of the running board ``serial=``."""
+        board = registry.find(options["serial"])
+        if board is None:
+            raise SerialException(
+                f"could not open port {self._port}: no emulated camera with serial number "
+                f"{options['serial']} is plugged in (bus=uart needs a running board: open it "
+                f"with keep=1, or serve it with `balloon emulate`)")
+        try:
+            faults = faults_from_options(options)
+        except ValueError as exc:
+            raise SerialException(f"{_USAGE}: {exc}") from None
+        self._board, self._owner = board, False
+        self._link = board.uart.attach(faults, baudrate=self._baudrate)
         self.is_open = True
         self._applied_baudrate = None
         self._reconfigure_port()

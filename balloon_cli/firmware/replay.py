@@ -18,6 +18,12 @@ This harness runs the same text under the ``micropython`` command (the unix port
    went another way). The fakes count their own wall time, so the time between two loop
    snapshots minus theirs is ``main.py``'s own work: its decisions, the mask drawing calls'
    Python side and the print, in microseconds of this machine's MicroPython.
+3. The fake ``pyb.UART``/``machine.UART`` (bus 4, the wire to the robot) record every
+   ``write()`` with the number of snapshots taken then; the runner writes them to a side
+   file (``main.py``'s stdout stays as it is), read back into :attr:`ReplayResult.uart` and
+   :attr:`ReplayResult.uart_writes`, comparable with ``balloon sim``'s
+   :attr:`~balloon_cli.firmware.sim.SimResult.uart_writes`. ``run(uart_input=...)`` scripts
+   what the robot sends, as ``sim.run_script`` does.
 
 Core code: no printing; errors as :class:`ReplayError`.
 """
@@ -60,12 +66,16 @@ class Recording:
 @dataclass(frozen=True)
 class ReplayResult:
     """What MicroPython printed: its ``F,`` line bodies (dt blanked, check dropped), the
-    frames it read, and main.py's own work per frame in microseconds."""
+    frames it read, and main.py's own work per frame in microseconds; and what it wrote to
+    the UART: all of it (``uart``) and per non-empty ``write()`` (``uart_writes``: snapshots
+    returned to main.py by then, the bytes)."""
 
     bodies: tuple[str, ...]
     frames: int
     own_us: tuple[int, ...]
     output: str
+    uart: bytes = b""
+    uart_writes: tuple[tuple[int, bytes], ...] = ()
 
     @property
     def median_us(self) -> float:
@@ -152,8 +162,13 @@ def camera_body(line: str) -> str:
 
 
 def run(main_py: str, recording: Recording, *, micropython: str | None = None,
-        timeout: float = 300.0) -> ReplayResult:
+        timeout: float = 300.0, uart_input: dict[int, bytes] | None = None) -> ReplayResult:
     """Run `main_py` (the rendered text, unmodified) under MicroPython on `recording`.
+
+    Args:
+        uart_input: what the robot sends the UART: ``{k: data}`` lands in its RX buffer
+            (64 bytes or ``read_buf_len``; lost if the UART is not initialised) just before
+            snapshot ``k`` (0-based, ``skip_frames`` not counted) is returned.
 
     Raises:
         ReplayError: no micropython command, a traceback, or no end marker.
@@ -167,15 +182,21 @@ def run(main_py: str, recording: Recording, *, micropython: str | None = None,
         shutil.copytree(MODULES, fakes, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         (d / "main.py").write_text(main_py, encoding="utf-8")
         (d / "frames.jsonl").write_text("\n".join(recording.lines) + "\n", encoding="utf-8")
+        uart_out, uart_in = d / "uart-out.txt", d / "uart-in.txt"
+        uart_in.write_text("".join(f"{int(k)} {bytes(v).hex()}\n"
+                                   for k, v in sorted((uart_input or {}).items())),
+                           encoding="utf-8")
         try:
             proc = subprocess.run(
                 [exe, "-X", f"heapsize={HEAPSIZE}", str(fakes / "run_replay.py"), str(fakes),
-                 str(d / "main.py"), str(d / "frames.jsonl")],
+                 str(d / "main.py"), str(d / "frames.jsonl"), str(uart_out), str(uart_in)],
                 capture_output=True, text=True, timeout=timeout, cwd=tmp,
                 env={k: v for k, v in os.environ.items() if not k.startswith("MICROPY")})
         except subprocess.TimeoutExpired:
             raise ReplayError(f"main.py under MicroPython did not finish in {timeout:g} s") \
                 from None
+        uart_writes = tuple(_uart_write(line) for line in uart_out.read_text(encoding="utf-8")
+                            .splitlines() if line) if uart_out.exists() else ()
     out = proc.stdout
     end = [line for line in out.splitlines() if line.startswith("REPLAY-END ")]
     if proc.returncode != 0 or not end:
@@ -183,7 +204,14 @@ def run(main_py: str, recording: Recording, *, micropython: str | None = None,
         raise ReplayError(f"main.py failed under MicroPython: {tail[0]}")
     _, frames, own = end[-1].split(" ", 2)
     bodies = tuple(camera_body(line) for line in out.splitlines() if line.startswith("F,"))
-    return ReplayResult(bodies, int(frames), tuple(json.loads(own)), out)
+    return ReplayResult(bodies, int(frames), tuple(json.loads(own)), out,
+                        uart=b"".join(data for _, data in uart_writes), uart_writes=uart_writes)
+
+
+def _uart_write(line: str) -> tuple[int, bytes]:
+    """One line of the runner's UART file, ``<snapshots> <hex>``."""
+    k, _, data = line.partition(" ")
+    return int(k), bytes.fromhex(data)
 
 
 def same_value(a: str, b: str) -> bool:

@@ -5,7 +5,9 @@ The script runs in the emulated camera's MicroPython sandbox (fake ``sensor``/``
 camera's view, frame ``k`` exposed at ``k / fps`` seconds after power-on. What the script
 prints is handed to a callback as it is printed. With ``frames=N`` the run stops cleanly
 when the script asks for snapshot N + 1 (so N snapshots are delivered, the script's own
-camera set-up included).
+camera set-up included). The header UART (``pyb.UART(4, ...)``, the wire to the robot) has
+a host end that listens at the script's baud rate: what the script writes to it is in
+:attr:`SimResult.uart`, and ``uart_input`` scripts what the robot sends back.
 
 Example:
     >>> r = run_script(source, "clip.mp4", frames=50)       # doctest: +SKIP
@@ -58,6 +60,9 @@ class SimResult:
         camera_ms: virtual time the run took on the camera, in milliseconds.
         seconds: wall time of the run.
         lines: every complete line printed, with the source frame it was printed at.
+        uart: everything the script wrote to the UART (``UART(4).write()``), in order.
+        uart_writes: per non-empty ``write()``: (snapshots taken when it was written, its bytes),
+            to line the UART's output up with the frames (see :attr:`SimLine.snapshots`).
     """
 
     stopped: str
@@ -69,6 +74,8 @@ class SimResult:
     camera_ms: float
     seconds: float
     lines: tuple[SimLine, ...] = ()
+    uart: bytes = b""
+    uart_writes: tuple[tuple[int, bytes], ...] = ()
 
     @property
     def fps(self) -> float:
@@ -78,7 +85,8 @@ class SimResult:
 
 def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None = None,
                fps: float | None = None, on_output: OutputCallback | None = None,
-               filename: str = "main.py") -> SimResult:
+               filename: str = "main.py",
+               uart_input: dict[int, bytes] | None = None) -> SimResult:
     """Run MicroPython `source` on the emulated camera looking at `video`.
 
     Args:
@@ -91,6 +99,10 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
         on_output: called with text chunks as the script prints them; without it the text
             is collected in :attr:`SimResult.output`.
         filename: the name tracebacks use for the script.
+        uart_input: what the robot sends the camera's UART: ``{k: data}`` delivers `data`
+            into the UART's RX buffer just before snapshot ``k`` (0-based) is returned to
+            the script. Like bytes on the real wire, they are lost if the script has not
+            initialised the UART by then, or beyond its ``read_buf_len`` (64 bytes).
 
     Returns:
         The :class:`SimResult`.
@@ -148,12 +160,18 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
     hardware = Hardware(board)
     board.hardware = firmware.hardware = hardware
     camera = hardware.camera
+    uart_writes: list[tuple[int, bytes]] = []
+    robot = board.uart.attach(on_data=lambda data: uart_writes.append((len(shown), data)))
+    pending = dict(uart_input or {})
 
     def snapshot():
         if frames is not None and len(shown) >= frames:
             raise FramesDone()
         index = camera.skip()
         frame = camera.render(camera.frames.frame(index))
+        data = pending.pop(len(shown), None)
+        if data:
+            robot.write(data)
         shown.append(index)
         return frame
 
@@ -190,7 +208,9 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
     length = getattr(camera.frames, "_length", None)
     return SimResult(stopped=stopped, snapshots=len(shown), source_frames=tuple(shown),
                      video_frames=length, output="".join(chunks), traceback=traceback,
-                     camera_ms=float(hardware.clock.ms), seconds=seconds, lines=tuple(lines))
+                     camera_ms=float(hardware.clock.ms), seconds=seconds, lines=tuple(lines),
+                     uart=b"".join(data for _, data in uart_writes),
+                     uart_writes=tuple(uart_writes))
 
 
 def sim(script: str | os.PathLike[str] | None, video: str | os.PathLike[str], *,

@@ -3,7 +3,8 @@
 One :class:`Emulator` is one board. It runs its firmware (``repl.Firmware``) in a daemon thread
 that reads bytes the host wrote and writes bytes the host reads. The host side is a
 :class:`Link` (one per USB enumeration): the pyserial ``emu://`` handler and the pty server are
-thin wrappers around it.
+thin wrappers around it. The header UART is another wire, ``board.uart``
+(:class:`~balloon_cli.device.emulator.uart.UartWire`), with host ends of its own.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from typing import Iterator
 
 from .faults import FaultInjector, Faults
 from .fs import FlashFS
-from .signals import HardReset, PowerOff
+from .signals import HardReset, LinkDown, PowerOff
+from .uart import UartWire
 
 USB_VID = 0x2341
 USB_PID_OLD = 0x045F  # OpenMV <= v4.6 and >= v5.0 (device.md §5)
@@ -30,10 +32,6 @@ IDE_BAUDS = (921_600, 12_000_000)  # SET_LINE_CODING at these: usbdbg (IDE) mode
 
 _TX_LIMIT = 64 * 1024  # bytes buffered towards the host before the firmware blocks
 _uid_counter = itertools.count(1)
-
-
-class LinkDown(OSError):
-    """The emulated USB link is gone (hard reset, bootloader, fault injection or power off)."""
 
 
 class Emulator:
@@ -100,6 +98,8 @@ class Emulator:
         self._booted = threading.Event()
         self.boots = 0  # how many times the firmware started (power-on + hard resets)
         self.hardware = None  # camera, clock, LEDs: created by repl.Firmware on each hard reset
+        #: The header UART's wire (UART4 ↔ the robot): a cable, so it outlives every reset.
+        self.uart = UartWire(self)
 
     # -- power ------------------------------------------------------------------------------
     @property

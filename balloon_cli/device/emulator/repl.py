@@ -64,6 +64,7 @@ class Firmware:
             self.board.write(b"MPY: soft reboot\r\n")
 
     def _soft_boot(self, first_soft_reset: bool) -> None:
+        self.board.uart.reset_peripheral()  # uart_deinit_all(): the UART wire itself stays
         self.runtime = Runtime(self)
         if self.board.fs.exists("/flash/boot.py"):
             self._run_file("boot.py")

@@ -7,6 +7,13 @@
 # set-up's snapshots (which read nothing) do not use up frames. The wall time of everything
 # the fakes do is counted apart, so the time main.py spends between two loop snapshots,
 # minus that, is its own work.
+#
+# The header UART (pyb.UART(4)/machine.UART(4)): every write is kept with the number of
+# snapshots main.py had taken then (skip_frames' excluded, as balloon sim counts them) and
+# written to the UART output file at the end, one line per write: "<snapshots> <hex>". The
+# optional input file says what the robot sends: "<k> <hex>" lines, delivered into the RX
+# buffer (read_buf_len bytes, the rest lost) just before snapshot k is returned.
+import binascii
 import json
 import utime
 
@@ -16,6 +23,13 @@ _ms = 0
 spent_us = 0
 _marks = []          # per snapshot: (ticks_us when it was taken, spent_us then)
 _bound = []          # indexes of the snapshots bound to a recorded frame
+taken = 0            # snapshots returned to main.py
+uart_rx = bytearray()
+_uart_baud = None    # None: UART(4) not initialised
+_uart_buf_len = 64
+_uart_out = []       # per write: (taken, bytes)
+_uart_in = {}        # snapshot k -> bytes the robot sends before it is returned
+_uart_path = None
 
 
 class ReplayEnd(Exception):
@@ -70,3 +84,57 @@ def report():
             (t0, s0), (t1, s1) = _marks[i], _marks[i + 1]
             own.append(utime.ticks_diff(t1, t0) - (s1 - s0))
     print("REPLAY-END", len(_bound), own)
+
+
+def open_uart(out_path, in_path):
+    global _uart_path
+    _uart_path = out_path
+    if in_path:
+        with open(in_path) as f:
+            for line in f:
+                k, _, data = line.strip().partition(" ")
+                if k:
+                    _uart_in[int(k)] = binascii.unhexlify(data)
+
+
+def uart_init(baud, buf_len):
+    global _uart_baud, _uart_buf_len, uart_rx
+    _uart_baud = baud
+    _uart_buf_len = buf_len
+    uart_rx = bytearray()
+
+
+def uart_write(data):
+    if _uart_baud is None:
+        return None       # not initialised: the STM32 port's write answers None
+    if data:
+        _uart_out.append((taken, data))
+    return len(data)
+
+
+def uart_take(n):
+    global uart_rx
+    if n is None or n > len(uart_rx):
+        n = len(uart_rx)
+    data = bytes(uart_rx[:n])
+    uart_rx = uart_rx[n:]
+    return data
+
+
+def snapshot_returned():
+    # Called by sensor.snapshot() just before it returns: the robot's scripted bytes first.
+    global taken
+    data = _uart_in.get(taken)
+    if data and _uart_baud is not None:
+        room = _uart_buf_len - len(uart_rx)
+        if room > 0:
+            uart_rx.extend(data[:room])
+    taken += 1
+
+
+def write_uart():
+    if _uart_path is None:
+        return
+    with open(_uart_path, "w") as f:
+        for k, data in _uart_out:
+            f.write("%d %s\n" % (k, binascii.hexlify(data).decode()))

@@ -41,7 +41,7 @@ def set_auto_exposure(on, *args, **kw):
 
 def skip_frames(n=10, time=None):
     for _ in range(n):
-        snapshot()
+        _snap()
 
 
 def width():
@@ -52,10 +52,18 @@ def height():
     return _size[1]
 
 
-def snapshot():
+def _snap():
     index = replay_state.snapshot_tick()
     t0 = replay_state.enter()
     img = image._Frame(_size, index)
+    replay_state.leave(t0)
+    return img
+
+
+def snapshot():
+    img = _snap()
+    t0 = replay_state.enter()
+    replay_state.snapshot_returned()
     replay_state.leave(t0)
     return img
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import weakref
+
 from ..signals import OPENMV_VERSION, HardReset, PowerOff
+from ..uart import DEFAULT_READ_BUF_LEN, UART_BUS, UartConfig
 from .factory import new_module
 
 TICKS_PERIOD = 1 << 30  # MicroPython ticks wrap at 2**30
@@ -81,6 +84,126 @@ def _hard_reset(runtime):
     raise HardReset()
 
 
+_REQUIRED = object()
+#: One UART class per VM, shared by ``machine`` and ``pyb`` (``pyb.UART is machine.UART``).
+_UART_CLASSES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def make_uart_class(runtime):
+    """``machine.UART`` (the STM32 port's ``pyb.UART`` is the same class) on the board's wire.
+
+    Only bus 4 (the header's) exists. ``UART(4)`` alone gives the peripheral as it is
+    (every ``UART(4)`` object shares it); with more arguments it is initialised. Writes are
+    synchronous and never wait for a receiver (see :mod:`balloon_cli.device.emulator.uart`);
+    a read whose bytes are not all waiting lets ``timeout`` ms of virtual time pass first,
+    then takes what is there.
+    """
+    cached = _UART_CLASSES.get(runtime)
+    if cached is not None:
+        return cached
+    wire = runtime.board.uart
+    board = runtime.board
+
+    def wait(config):
+        if config is not None and config.timeout > 0:
+            runtime.hardware.clock.sleep_ms(config.timeout)
+            board.check()
+
+    class UART:
+        """A UART of the Nicla Vision (bus 4 only)."""
+
+        RTS, CTS = 0x100, 0x200
+        IRQ_RXIDLE = 0x10
+
+        def __init__(self, bus, *args, **kwargs):
+            if isinstance(bus, bool) or bus != UART_BUS:
+                raise ValueError(f"UART({bus}) doesn't exist")
+            self._bus = bus
+            if args or kwargs:
+                self.init(*args, **kwargs)
+
+        def init(self, baudrate=_REQUIRED, bits=8, parity=None, stop=1, *, timeout=0, flow=0,
+                 timeout_char=0, read_buf_len=DEFAULT_READ_BUF_LEN, rxbuf=-1, **_ignored):
+            if baudrate is _REQUIRED:
+                raise TypeError("'baudrate' argument required")
+            baudrate = int(baudrate)
+            if baudrate <= 0:
+                raise ValueError(f"set baudrate {baudrate} is not within 5% of desired value")
+            if parity not in (None, 0, 1):
+                raise ValueError(f"invalid parity {parity}")
+            if (bits, parity is None) not in ((8, True), (9, True), (7, False), (8, False)):
+                raise ValueError("unsupported combination of bits and parity")
+            size = read_buf_len if rxbuf is None or rxbuf < 0 else rxbuf
+            wire.configure(UartConfig(
+                baudrate, bits, parity, 1 if stop == 1 else 2, max(0, int(timeout)),
+                max(0, int(timeout_char)), max(1, int(size))))  # 0: the data register's byte
+
+        def deinit(self):
+            wire.deinit()
+
+        def any(self):
+            return wire.rx_any()
+
+        def read(self, nbytes=None):
+            if nbytes is not None and nbytes <= 0:
+                return b""
+            config = wire.config
+            if nbytes is None or wire.rx_any() < nbytes:
+                wait(config)  # read() takes everything until the timeout
+            return wire.receive(nbytes) or None
+
+        def readline(self):
+            config = wire.config
+            if not wire.has_line():
+                wait(config)
+            return wire.receive_line() or None
+
+        def readinto(self, buf, nbytes=None):
+            n = len(buf) if nbytes is None else min(len(buf), nbytes)
+            data = self.read(n) if n > 0 else None
+            if not data:
+                return None
+            buf[:len(data)] = data
+            return len(data)
+
+        def write(self, buf):
+            data = buf.encode("utf-8") if isinstance(buf, str) else bytes(buf)
+            return wire.transmit(data)
+
+        def writechar(self, char):
+            wire.transmit(bytes([char & 0xFF]))
+
+        def readchar(self):
+            config = wire.config
+            if not wire.rx_any():
+                wait(config)
+            data = wire.receive(1)
+            return data[0] if data else -1
+
+        def sendbreak(self):
+            config = wire.config
+            if config is not None:
+                runtime.hardware.clock.advance(13 * 1000.0 / config.baudrate)
+
+        def txdone(self):
+            return True
+
+        def flush(self):
+            pass
+
+        def __repr__(self):
+            c = wire.config
+            if c is None:
+                return f"UART({self._bus})"
+            parity = "None" if c.parity is None else c.parity
+            return (f"UART({self._bus}, baudrate={c.baudrate}, bits={c.bits}, parity={parity}, "
+                    f"stop={c.stop}, flow=0, timeout={c.timeout}, "
+                    f"timeout_char={c.timeout_char}, rxbuf={c.read_buf_len})")
+
+    _UART_CLASSES[runtime] = UART
+    return UART
+
+
 def make_machine(runtime):
     class Pin:
         OUT, IN, PULL_UP, PULL_DOWN = 1, 0, 1, 2
@@ -109,6 +232,7 @@ def make_machine(runtime):
         unique_id=lambda: bytes.fromhex(runtime.board.serial_number), freq=lambda *a: 480_000_000,
         idle=lambda: runtime.board.check(), bootloader=bootloader, Pin=Pin,
         lightsleep=lambda ms=0: runtime.hardware.clock.sleep_ms(ms),
+        UART=make_uart_class(runtime),
         deepsleep=lambda ms=0: _hard_reset(runtime),
         disable_irq=lambda: 0, enable_irq=lambda state=0: None, reset_cause=lambda: 1,
     )
@@ -153,6 +277,7 @@ def make_pyb(runtime):
         udelay=time.sleep_us, millis=time.ticks_ms, micros=time.ticks_us,
         elapsed_millis=elapsed_millis, unique_id=lambda: bytes.fromhex(runtime.board.serial_number),
         freq=lambda *a: (480_000_000, 240_000_000, 120_000_000, 120_000_000),
+        UART=make_uart_class(runtime),
     )
 
 
