@@ -359,90 +359,11 @@ def test_link_py_works_copied_alone(tmp_path):
     assert out == "True 4"
 
 
-# --- the C decoder -------------------------------------------------------------------------
-C_PROGRAM = r"""
-#include <stdio.h>
-#include "balloon_link.h"
-
-int main(void) {
-    bl_decoder dec;
-    bl_packet p;
-    char cmd[4];
-    int c, t, n;
-    bl_init(&dec);
-    while ((c = getchar()) != EOF) {
-        if (bl_feed(&dec, (uint8_t)c, &p))
-            printf("P %u %u %u %u %u %u %d %d %u %u %u %u %u\n", (unsigned)p.frame,
-                   (unsigned)p.flags, (unsigned)p.tracking, (unsigned)p.has_blob,
-                   (unsigned)p.target, (unsigned)p.dt_ms, (int)p.x16, (int)p.y16,
-                   (unsigned)p.r16, (unsigned)p.bx, (unsigned)p.by, (unsigned)p.bw,
-                   (unsigned)p.bh);
-    }
-    printf("S %lu %lu %lu %lu %lu %u\n", (unsigned long)dec.packets,
-           (unsigned long)dec.bad_crc, (unsigned long)dec.bad_version,
-           (unsigned long)dec.bad_field, (unsigned long)dec.skipped_bytes,
-           (unsigned)dec.len);
-    for (t = 0; t <= 9; t++) {
-        n = bl_select_command((uint8_t)t, cmd);
-        if (n)
-            printf("C %d %d %d %d %d %d\n", t, n, cmd[0], cmd[1], cmd[2], cmd[3]);
-        else
-            printf("C %d 0\n", t);
-    }
-    printf("K %u\n", (unsigned)bl_crc16((const uint8_t *)"123456789", 9));
-    return 0;
-}
-"""
-C_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion",
-           "-Wsign-conversion", "-Wshadow", "-O2"]
-
-
-def _compiler(*names: str) -> str:
-    for name in names:
-        found = shutil.which(name)
-        if found:
-            return found
-    pytest.skip(f"no C compiler ({' or '.join(names)}) on PATH to build balloon_link.h's test")
-
-
-@pytest.fixture(scope="module")
-def c_decoder(tmp_path_factory) -> Path:
-    cc = _compiler("cc", "gcc", "clang")
-    tmp = tmp_path_factory.mktemp("balloon_link_c")
-    (tmp / "test_link.c").write_text(C_PROGRAM)
-    exe = tmp / "test_link"
-    proc = subprocess.run([cc, *C_FLAGS, "-I", str(HEADER.parent), str(tmp / "test_link.c"),
-                           "-o", str(exe)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
-
-
-def _python_lines(stream: bytes) -> list[str]:
-    """What the C program prints for `stream`, from link.Decoder."""
-    dec = Decoder()
-    lines = []
-    for p in dec.feed(stream):
-        t = p.tracking
-        x16, y16, r16 = (round(v * 16) for v in (p.x, p.y, p.radius)) if t else (0, 0, 0)
-        box = p.box or (0, 0, 0, 0)
-        lines.append(" ".join(map(str, ["P", p.frame, p.flags, int(t), int(p.box is not None),
-                                        p.target, p.dt_ms, x16, y16, r16, *box])))
-    s = dec.stats()
-    lines.append(" ".join(map(str, ["S", s["packets"], s["bad_crc"], s["bad_version"],
-                                    s["bad_field"], s["skipped_bytes"], s["buffered"]])))
-    return lines
-
-
-def _run_c(exe: Path, stream: bytes) -> tuple[list[str], list[str]]:
-    out = subprocess.run([str(exe)], input=stream, capture_output=True, check=True,
-                         timeout=60).stdout.decode().splitlines()
-    return [x for x in out if x[0] in "PS"], [x for x in out if x[0] in "CK"]
-
-
+# --- the C decoder (tests/conftest.py builds it: the c_decoder fixture) -------------------
 def test_the_c_decoder_decodes_what_python_decodes(c_decoder):
     stream, expected = _torture_stream()
-    lines, extra = _run_c(c_decoder, stream)
-    assert lines == _python_lines(stream)
+    lines, extra = c_decoder.run(stream)
+    assert lines == c_decoder.expected(stream)
     assert len(lines) == len(expected) + 1
     assert lines[-1].split()[1] == "6"
     assert extra == [f"C {t} 3 84 {48 + t} 10 0" for t in range(8)] + \
@@ -452,8 +373,8 @@ def test_the_c_decoder_decodes_what_python_decodes(c_decoder):
 def test_the_c_decoder_on_clean_and_random_streams(c_decoder):
     packets = _sample_packets(300, seed=4)
     clean = b"".join(encode(p) for p in packets)
-    lines, _ = _run_c(c_decoder, clean)
-    assert lines == _python_lines(clean) and lines[-1] == "S 300 0 0 0 0 0"
+    lines, _ = c_decoder.run(clean)
+    assert lines == c_decoder.expected(clean) and lines[-1] == "S 300 0 0 0 0 0"
     rnd = random.Random(8)
     e = [encode(p) for p in packets]
     for trial in range(30):
@@ -471,15 +392,15 @@ def test_the_c_decoder_on_clean_and_random_streams(c_decoder):
                 pkt = bytes(b)
             parts.append(pkt)
         stream = b"".join(parts)
-        assert _run_c(c_decoder, stream)[0] == _python_lines(stream), trial
+        assert c_decoder.run(stream)[0] == c_decoder.expected(stream), trial
     noise = bytes(rnd.choice([0xBA, 0x11, 0x01, 0x00]) for _ in range(20000))
-    assert _run_c(c_decoder, noise)[0] == _python_lines(noise)
+    assert c_decoder.run(noise)[0] == c_decoder.expected(noise)
 
 
-def test_the_header_compiles_as_cpp_for_arduino(tmp_path):
+def test_the_header_compiles_as_cpp_for_arduino(tmp_path, c_decoder):
     """Arduino sketches are C++: the header must compile there too."""
-    cxx = _compiler("c++", "g++", "clang++")
-    (tmp_path / "t.cpp").write_text(C_PROGRAM)
+    cxx = c_decoder.compiler("c++", "g++", "clang++")
+    (tmp_path / "t.cpp").write_text(c_decoder.program)
     proc = subprocess.run([cxx, "-std=c++11", "-Wall", "-Wextra", "-Werror", "-pedantic",
                            "-I", str(HEADER.parent), "-c", str(tmp_path / "t.cpp"),
                            "-o", str(tmp_path / "t.o")], capture_output=True, text=True)

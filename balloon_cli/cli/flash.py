@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
+from typing import Literal
 
 import typer
 from rich.markup import escape
@@ -115,11 +116,34 @@ def monitor(
     frames: int = typer.Option(None, "--frames", min=1, help="Stop after N frames."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object per line: "
                                                        "frames, text and a final summary."),
+    uart: str = typer.Option(None, "--uart", metavar="DEVICE",
+                             help="Read the robot link instead of USB: the serial device wired "
+                                  "to the camera's UART4 (a USB-UART adapter), or "
+                                  "emu://nicla?serial=UID&bus=uart."),
+    baud: int = typer.Option(115200, "--baud", help="With --uart: the profile's "
+                                                    "[output.uart] baud."),
+    fmt: UartFormat = typer.Option("binary", "--format", help="With --uart: the profile's "
+                                                              "[output.uart] format."),
+    select: int = typer.Option(None, "--select", min=0, max=7, metavar="ID",
+                               help="With --uart: first send the robot's T<ID> command "
+                                    "(choose the colour target by its id)."),
 ) -> None:
     """Show the running detector's per-frame lines live (lock, position, radius, rate).
 
-    Only reads the port: main.py keeps running. Reconnects when the camera resets.
+    Only reads the port: main.py keeps running. Reconnects when the camera resets. With
+    --uart, reads what the robot receives instead (the packet of balloon_cli.link).
     """
+    if uart is None:
+        for flag, value, default in (("--baud", baud, 115200), ("--format", fmt, "binary"),
+                                     ("--select", select, None)):
+            if value != default:
+                raise typer.BadParameter("needs --uart DEVICE", param_hint=f"'{flag}'")
+    else:
+        if port is not None:
+            raise typer.BadParameter("--port is the USB link; --uart reads the robot link: "
+                                     "give one", param_hint="'--uart'")
+        _monitor_uart(uart, baud, fmt, select, duration, frames, as_json)
+        return
     from rich.live import Live
 
     from balloon_cli.device import open_transport
@@ -193,6 +217,50 @@ def monitor(
         if not s.frames and result.error is None:
             console.warn("no per-frame line arrived: is the detector on the camera? "
                           "(balloon flash --profile P)")
+    if result.error is not None:
+        raise result.error
+    if interrupted is not None:
+        raise interrupted
+
+
+UartFormat = Literal["binary", "line"]   # firmware.uart.FORMATS
+
+
+def _monitor_uart(device: str, baud: int, fmt: str, select: int | None,
+                  duration: float | None, frames: int | None, as_json: bool) -> None:
+    from balloon_cli.firmware.uart import follow, open_uart
+
+    def on_frame(frame, stats) -> None:
+        if as_json:
+            sys.stdout.write(json.dumps({"type": "frame", **frame.to_dict()}) + "\n")
+            sys.stdout.flush()
+        elif stats.frames % 10 == 1 or stats.switches and frame.target != prev[0]:
+            where = (f"LOCKED  x {_xy(frame.x)}  y {_xy(frame.y)}  r {_xy(frame.radius)}"
+                     if frame.tracking else "searching")
+            target = "" if frame.target is None else f"target {frame.target}  "
+            console.err.print(f"frame {frame.n}  {target}{where}  | {stats.frames} frames, "
+                              f"{stats.garbled} garbled", markup=False, highlight=False)
+        prev[0] = frame.target
+
+    prev: list = [None]
+    interrupted = None
+    port = open_uart(device, baud)
+    try:
+        result = follow(port, fmt=fmt, duration_s=duration, max_frames=frames, select=select,
+                        on_frame=on_frame, on_silent=console.warn)
+    except Interrupted as exc:
+        result, interrupted = exc.result, exc
+    finally:
+        port.close()
+    s = result.stats
+    if as_json:
+        sys.stdout.write(json.dumps({"type": "summary", "stopped": result.stopped,
+                                     **s.to_dict()}) + "\n")
+    else:
+        rate = "" if s.fps is None else f", {s.fps:.1f} fps"
+        console.out.print(f"{s.frames} frames{rate} on the UART; {s.garbled} garbled, "
+                          f"{s.skipped_bytes} noise bytes skipped; {s.switches} target "
+                          f"switches; stopped: {result.stopped}", markup=False)
     if result.error is not None:
         raise result.error
     if interrupted is not None:

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from balloon_cli.errors import BalloonError, DeviceError
-from balloon_cli.firmware.monitor import FrameLine, LineReader, parse_frame_line
+from balloon_cli.firmware.monitor import FrameLine, LineReader, parse_frame_line, parse_header
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
 
@@ -117,7 +117,8 @@ def flash(profile: Profile, *, port: str | None = None, dry_run: bool = False,
         reset: hard-reset the camera afterwards so main.py starts (and check that it runs).
         progress: upload progress as ``(bytes_done, bytes_total)``.
         on_step: called with the name of each step as it starts.
-        wait_frames: per-frame lines to wait for after the reset.
+        wait_frames: per-frame lines to wait for after the reset (a profile with
+            ``[output] usb = false`` prints none: then main.py's header line is the proof).
         wait_timeout: seconds to wait for them.
 
     Returns:
@@ -147,16 +148,18 @@ def flash(profile: Profile, *, port: str | None = None, dry_run: bool = False,
         return FlashResult("file", target, _sha(data), len(data), uploaded=False, backup=None,
                            reset=False, seconds=time.perf_counter() - t0,
                            render_seconds=render_seconds)
+    header_only = not profile.output.usb
     if drive is not None:
         result = deploy_drive(drive, data, port=port, reset=reset, on_step=on_step,
-                              wait_frames=wait_frames, wait_timeout=wait_timeout)
+                              wait_frames=wait_frames, wait_timeout=wait_timeout,
+                              header_only=header_only)
     else:
         from balloon_cli.device import open_transport
 
         with open_transport(port) as transport:
             result = deploy_repl(transport, data, reset=reset, progress=progress,
                                  on_step=on_step, wait_frames=wait_frames,
-                                 wait_timeout=wait_timeout)
+                                 wait_timeout=wait_timeout, header_only=header_only)
     return _with_times(result, time.perf_counter() - t0, render_seconds)
 
 
@@ -196,7 +199,8 @@ del _bx, _bm
 
 def deploy_repl(transport, data: bytes, *, reset: bool = True,
                 progress: ProgressCallback | None = None, on_step: StepCallback | None = None,
-                wait_frames: int = 3, wait_timeout: float = 30.0) -> FlashResult:
+                wait_frames: int = 3, wait_timeout: float = 30.0,
+                header_only: bool = False) -> FlashResult:
     """Deploy main.py bytes over an open raw-REPL transport (see the module docstring).
 
     Raises:
@@ -239,13 +243,14 @@ def deploy_repl(transport, data: bytes, *, reset: bool = True,
         except DeviceError:
             has_backup = False
     frames = _reset_and_wait(transport, on_step, wait_frames, wait_timeout,
-                             RESTORE_HINT if has_backup else None)
+                             RESTORE_HINT if has_backup else None, header_only)
     return FlashResult("repl", MAIN, sha, len(data), uploaded, backup, reset=True,
                        frames=frames)
 
 
 def _reset_and_wait(transport, on_step: StepCallback | None, wait_frames: int,
-                    wait_timeout: float, restore_hint: str | None) -> tuple[FrameLine, ...]:
+                    wait_timeout: float, restore_hint: str | None,
+                    header_only: bool = False) -> tuple[FrameLine, ...]:
     _step(on_step, "reset")
     hint = restore_hint or "reset the camera and run `balloon monitor` to see what it prints"
     try:
@@ -257,12 +262,13 @@ def _reset_and_wait(transport, on_step: StepCallback | None, wait_frames: int,
     if wait_frames <= 0:
         return ()
     _step(on_step, "wait")
-    return wait_for_frames(transport, wait_frames, wait_timeout, hint)
+    return wait_for_frames(transport, wait_frames, wait_timeout, hint, header_only)
 
 
-def wait_for_frames(transport, count: int, timeout: float,
-                    hint: str | None = None) -> tuple[FrameLine, ...]:
-    """Read the running main.py's output until `count` per-frame lines arrived.
+def wait_for_frames(transport, count: int, timeout: float, hint: str | None = None,
+                    header_only: bool = False) -> tuple[FrameLine, ...]:
+    """Read the running main.py's output until `count` per-frame lines arrived (with
+    `header_only`, until its ``BALLOON-MAIN`` header did: USB output is off).
 
     Raises:
         FlashError: main.py raised (its last traceback line is in the message), or no
@@ -282,7 +288,8 @@ def wait_for_frames(transport, count: int, timeout: float,
                                  "its REPL prompt (main.py ended or raised as it started, before "
                                  "the port was reopened; `balloon sim` shows its error)",
                                  hint or "check the camera with `balloon monitor`")
-            raise FlashError(f"main.py is in place, but no per-frame line arrived within "
+            raise FlashError(f"main.py is in place, but no " + (
+                "header line" if header_only else "per-frame line") + f" arrived within "
                              f"{timeout:g} s after the reset ({len(frames)} of {count})",
                              hint or "check the camera with `balloon monitor`")
         try:
@@ -296,6 +303,8 @@ def wait_for_frames(transport, count: int, timeout: float,
                 frames.append(frame)
                 continue
             text = line.strip()
+            if header_only and parse_header(text) is not None:
+                return ()
             if text.startswith("Traceback (most recent call last)"):
                 in_traceback = True
             elif in_traceback and text and not text.startswith("File "):
@@ -369,7 +378,7 @@ del _bx
 # -- USB mass storage -------------------------------------------------------------------------
 def deploy_drive(drive: str | os.PathLike[str], data: bytes, *, port: str | None = None,
                  reset: bool = True, on_step: StepCallback | None = None, wait_frames: int = 3,
-                 wait_timeout: float = 30.0) -> FlashResult:
+                 wait_timeout: float = 30.0, header_only: bool = False) -> FlashResult:
     """Copy main.py onto a mounted OpenMV drive, then reset the camera over serial if found.
 
     Raises:
@@ -419,7 +428,8 @@ def deploy_drive(drive: str | os.PathLike[str], data: bytes, *, port: str | None
                                 "press the camera's reset button")
     restore_hint = (f"the previous main.py is kept as {backup} on the drive" if kept else None)
     with open_transport(device) as transport:
-        frames = _reset_and_wait(transport, on_step, wait_frames, wait_timeout, restore_hint)
+        frames = _reset_and_wait(transport, on_step, wait_frames, wait_timeout, restore_hint,
+                                 header_only)
     return FlashResult("drive", str(main), sha, len(data), changed, kept, reset=True,
                        frames=frames)
 

@@ -44,6 +44,9 @@ from balloon_cli.firmware.linecheck import line_crc
 #: The per-frame line, field by field (see the module docstring).
 FRAME_LINE_FORMAT = "F,<n>,<dt_ms>,<trk>,<x>,<y>,<r>,<bx>,<by>,<bw>,<bh>,<score>,<check>"
 HEADER_MARKER = "BALLOON-MAIN"
+#: ``BALLOON-TARGET {'frame': n, 'target': id, 'name': ...}``: the robot switched the target;
+#: frame n and later look for target id.
+TARGET_MARKER = "BALLOON-TARGET"
 
 _INT = re.compile(r"-?\d+\Z")
 _NUM = re.compile(r"-?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?\Z")
@@ -150,13 +153,13 @@ def parse_frame_line(line: str, line_format: int = LINE_FORMAT) -> FrameLine | N
                      x=x, y=y, radius=r, box=box, score=score)  # type: ignore[arg-type]
 
 
-def parse_header(line: str) -> dict | None:
-    """The ``BALLOON-MAIN {...}`` header's dict, or None."""
+def parse_header(line: str, marker: str = HEADER_MARKER) -> dict | None:
+    """The ``BALLOON-MAIN {...}`` header's dict (or another `marker`'s), or None."""
     text = line.strip()
-    if not text.startswith(HEADER_MARKER + " "):
+    if not text.startswith(marker + " "):
         return None
     try:
-        value = ast.literal_eval(text[len(HEADER_MARKER) + 1:])
+        value = ast.literal_eval(text[len(marker) + 1:])
     except (ValueError, SyntaxError, MemoryError, RecursionError):
         return None
     return value if isinstance(value, dict) else None
@@ -230,6 +233,7 @@ class MonitorStats:
         reconnects: times the port dropped and the camera was found again.
         restarts: times the frame numbers started again from a lower value (a reset).
         header: the last ``BALLOON-MAIN`` header seen, or None.
+        target: the active target's id: the header's, then each ``BALLOON-TARGET``'s.
         last: the last frame received, or None.
         fps: camera frame rate, from the mean dt_ms of the last frames (None before two).
     """
@@ -240,6 +244,7 @@ class MonitorStats:
     reconnects: int = 0
     restarts: int = 0
     header: dict | None = None
+    target: int | None = None
     last: FrameLine | None = None
     fps: float | None = None
     _dts: list[int] = field(default_factory=list, repr=False)
@@ -260,7 +265,7 @@ class MonitorStats:
         """JSON-ready summary."""
         return {"frames": self.frames, "garbled": self.garbled, "other": self.other,
                 "reconnects": self.reconnects, "restarts": self.restarts, "fps": self.fps,
-                "header": self.header,
+                "header": self.header, "target": self.target,
                 "last": self.last.to_dict() if self.last is not None else None}
 
 
@@ -374,8 +379,12 @@ def _handle_line(line: str, stats: MonitorStats, on_frame: FrameCallback | None,
             on_frame(frame, stats)
         return
     header = parse_header(text)
+    switch = parse_header(text, TARGET_MARKER)
     if header is not None:
         stats.header = header
+        stats.target = header.get("target")
+    elif switch is not None:
+        stats.target = switch.get("target")
     elif "F," in text or not text.isprintable():
         stats.garbled += 1  # a frame line hit by noise, or bytes that are not text
         return

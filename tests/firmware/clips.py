@@ -26,9 +26,8 @@ def green(*, legacy: bool = False, gains: profiles.Gains | None = None,
           name: str | None = None) -> profiles.Profile:
     """profiles/green-samples.toml (the seed's fit, no highlight stage: the synthetic discs
     here have no highlight) named "green", optionally legacy, with gains or renamed."""
-    p = profiles.load_named("green-samples")
-    info = dataclasses.replace(p.profile, legacy=legacy, name=name or "green")
-    p = dataclasses.replace(p, profile=info)
+    p = profiles.load_named("green-samples").renamed(name or "green")
+    p = dataclasses.replace(p, profile=dataclasses.replace(p.profile, legacy=legacy))
     return p.with_gains(gains) if gains is not None else p
 
 
@@ -102,3 +101,37 @@ def host_bodies(profile: profiles.Profile, video, source_frames) -> list[str]:
 
 def frame_lines(output: str) -> list[str]:
     return [line for line in output.splitlines() if line.startswith("F,")]
+
+
+# --- two colours, for the robot link's target switching ---------------------------------
+PURPLE_BGR = (150, 40, 120)
+
+
+def two_colour_frame(i: int, size_wh: tuple[int, int] = (240, 160)) -> np.ndarray:
+    """Frame i: a green disc crossing left to right in the upper half while a purple one
+    crosses right to left in the lower half, on grey."""
+    w, h = size_wh
+    f = np.full((h, w, 3), GREY_BGR, np.uint8)
+    cv2.circle(f, (int(30 + 3 * i), int(h * 0.3)), 18, GREEN_BGR, -1)
+    cv2.circle(f, (int(w - 30 - 3 * i), int(h * 0.72)), 18, PURPLE_BGR, -1)
+    return f
+
+
+def write_two_colour_pngs(directory: Path, n: int) -> Path:
+    directory.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        cv2.imwrite(str(directory / f"frame_{i + 1:03d}.png"), two_colour_frame(i))
+    return directory
+
+
+def two_targets(uart: profiles.Uart | None = profiles.Uart(), usb: bool = True,
+                legacy: bool = False) -> profiles.Profile:
+    """green() with a second target "purple" (a tight model of PURPLE_BGR as the camera
+    sees it) and the UART output on."""
+    base = green(legacy=legacy)
+    means = Detector(base).measure(np.full((160, 240, 3), PURPLE_BGR, np.uint8)).means
+    a, b = means[0][0]
+    purple = profiles.Colour(mean=(float(a), float(b)), covariance=((9.0, 0.0), (0.0, 9.0)))
+    p = base.with_colour(purple, "purple")
+    return dataclasses.replace(p, profile=dataclasses.replace(p.profile, name="balloons"),
+                               output=profiles.Output(usb=usb, uart=uart))

@@ -43,3 +43,11 @@ def glint_pngs(tmp_path_factory) -> Path:
     small disc always (see clips.disc_frame)."""
     return write_pngs(tmp_path_factory.mktemp("clips") / "glint", 60, distractors=True,
                       glint=True)
+
+
+@pytest.fixture(scope="session")
+def two_colour_pngs(tmp_path_factory) -> Path:
+    """60 PNG frames at 240x160: a green and a purple disc crossing (clips.two_colour_frame)."""
+    from .clips import write_two_colour_pngs
+
+    return write_two_colour_pngs(tmp_path_factory.mktemp("clips") / "two", 60)

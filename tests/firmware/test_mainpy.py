@@ -18,9 +18,10 @@ from .clips import IDENTITY_GAINS, green
 from .conftest import GOLDEN
 
 #: golden file -> the profile it pins: the recommended profiles/green.toml (background model
-#: and highlight stage) and the seed's plain fit
+#: and highlight stage), the seed's plain fit, and the robot's two-target UART profile
 GOLDENS = {"green_main.py": lambda: profiles.load_named("green"),
-           "green_samples_main.py": lambda: green()}
+           "green_samples_main.py": lambda: green(),
+           "balloons_main.py": lambda: profiles.load_named("balloons")}
 
 
 def _normalise(source: str) -> str:

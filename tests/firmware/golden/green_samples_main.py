@@ -218,7 +218,7 @@ import image
 PROFILE = 'green'
 GAINS = None
 # One parameter dict per colour target (they differ only in the colour model), by target id.
-TARGET_NAMES = ['green-samples']
+TARGET_NAMES = ['green']
 TARGETS = [{'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-23.083288983501863, 15.278960439950328], 'precision': [[0.06648995130456438, 0.03894668705062418], [0.03894668705062418, 0.04080686043173657]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'highlight_min': 0, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0}]
 ACTIVE = 0
 OUTPUT = {'usb': True, 'uart': None}
