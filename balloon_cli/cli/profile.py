@@ -1,16 +1,19 @@
-"""`balloon profile`: show and check profiles."""
+"""`balloon profile`: show, check and import profiles."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import typer
+from rich.markup import escape
+from rich.table import Table
 
 from balloon_cli import profile as profiles
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
 
-profile_app = typer.Typer(help="Show and check profiles.", no_args_is_help=True)
+profile_app = typer.Typer(help="Show, check and import profiles.", no_args_is_help=True)
 app.add_typer(profile_app, name="profile")
 
 
@@ -45,3 +48,53 @@ def list_(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
         console.out.print(f"{row['name']:<16} {row['path']}" +
                            ("  (example shipped with balloon)" if row["shipped"] else ""),
                            markup=False)
+
+
+def _value_text(value: object) -> str:
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_value_text(v) for v in value) + "]"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+@profile_app.command("import")
+def import_(
+    script: Path = typer.Argument(..., help="The seed's OpenMV script (detection.py); it is "
+                                            "read, never run."),
+    output: str = typer.Option(None, "-o", "--output",
+                               help="Profile to write: NAME (./profiles/NAME.toml) or a path. "
+                                    "Default: the script's name."),
+    name: str = typer.Option(None, "--name", help="Profile name (default: the output's "
+                                                  "file name)."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing profile."),
+    as_json: bool = typer.Option(False, "--json", help="Print what was read as JSON."),
+) -> None:
+    """Read the constants of a seed detection.py into a legacy profile (balloon eval then
+    equals the script): what was found (with its line), what stays default, what was not
+    importable."""
+    from balloon_cli.firmware.script_import import import_script
+    from balloon_cli.fsio import check_outputs
+
+    target = profiles.resolve(output if output else script.stem, for_writing=True)
+    check_outputs({"-o": target}, [script], force=force, makes_parent=("-o",))
+    result = import_script(script, name=name or target.stem)
+    profiles.dump(result.profile, target)
+    data = {"profile": str(target), **result.to_dict()}
+    for note in result.notes:
+        console.warn(note)
+    if as_json:
+        console.out.print_json(json.dumps(data))
+        return
+    table = Table(title=escape(f"{script} → {target} (legacy profile {result.profile.name!r})"),
+                  title_justify="left")
+    table.add_column("key", no_wrap=True)
+    table.add_column("value")
+    table.add_column("where", style="dim")
+    for key, (value, where) in result.found.items():
+        table.add_row(escape(key), escape(_value_text(value)), escape(where))
+    console.out.print(table)
+    if result.missing:
+        console.out.print("not in the script (seed default kept): " + ", ".join(result.missing),
+                          markup=False)
+    for what, line, reason in result.unresolved:
+        console.out.print(f"unresolved (seed default kept): {what} (line {line}): {reason}",
+                          markup=False)
