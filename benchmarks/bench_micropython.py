@@ -23,6 +23,12 @@ The camera's frame rate, estimated (a model, not a measurement):
   ``get_statistics`` pixel ratio (bench_real_models' ``stats x``, 1.11: every call is
   scaled, an upper bound).
 
+The robot link: ``profiles/balloons.toml`` (green.toml's detector plus a second target and
+the UART packet) against ``green.toml`` on the real scenes is main.py's cost of building the
+packet and polling for the robot's command. Sending it adds the line time on top (the STM32
+port's ``UART.write`` returns once the bytes are out; with no flow control it never waits
+for a reader): 24 bytes x 10 bits at the baud, 2.08 ms at 115200 (:func:`line_ms`).
+
 Skipped (returns True) without a micropython command; the real rows without ../shared/data.
 """
 
@@ -96,6 +102,25 @@ def rows() -> list[tuple[str, float, float]]:
     return out
 
 
+def line_ms(baud: int = 115200) -> float:
+    """Milliseconds one packet takes on the wire (8N1: 10 bits a byte)."""
+    from balloon_cli.link import PACKET_SIZE
+
+    return PACKET_SIZE * 10 * 1000 / baud
+
+
+def link_rows() -> list[tuple[str, float, float]]:
+    if not FRAMES.is_dir():
+        return []
+    table = load_boxes(BOXES)
+    out = []
+    for scene, keys in scenes(table).items():
+        frames = [cv2.imread(str(FRAMES / k)) for k in keys]
+        out.append((f"real {scene} (balloons.toml: + UART packet, vs green.toml)",
+                    *_pair_us(P.load_named("balloons"), P.load_named("green"), frames)))
+    return out
+
+
 def fps_estimate(own_ship_us: float, own_seed_us: float) -> tuple[float, float]:
     """(lowest, highest) FPS of the shipped profile on the camera under the module's model."""
     fps = []
@@ -125,6 +150,12 @@ def main() -> bool:
         lo, hi = fps_estimate(ours, theirs)
         print(f"   estimated camera rate of green.toml at HQVGA: {lo:.1f}-{hi:.1f} FPS "
               f"(the seed: 8-10; model in benchmarks/bench_micropython.py)")
+    for name, ours, theirs in link_rows():
+        print(f"| {name} | {ours:.0f} | {theirs:.0f} | {ours / theirs:.2f} |")
+        low, high = ((ours - theirs) * k / 1000 for k in (SLOWDOWN[0], SLOWDOWN[2]))
+        print(f"   the packet and the command poll: {ours - theirs:.0f} µs here, "
+              f"{low:.2f}-{high:.2f} ms on the camera (model), plus {line_ms():.2f} ms on "
+              f"the wire at 115200 baud")
     ok = worst <= TARGET
     print(f"   worst ratio {worst:.2f} (target <= {TARGET}: {'met' if ok else 'MISSED'}); "
           f"{time.perf_counter() - start:.1f} s")

@@ -98,3 +98,26 @@ def import_(
     for what, line, reason in result.unresolved:
         console.out.print(f"unresolved (seed default kept): {what} (line {line}): {reason}",
                           markup=False)
+
+
+@profile_app.command("set")
+def set_(
+    name: str = typer.Argument(..., help="Profile NAME (./profiles/NAME.toml) or path."),
+    assignments: list[str] = typer.Argument(..., metavar="KEY=VALUE...",
+                                            help="e.g. detector.sensitivity=2.5, "
+                                                 "output.uart=on, output.uart.baud=921600, "
+                                                 "output.usb=false, colour.active=purple."),
+    as_json: bool = typer.Option(False, "--json", help="Print the profile as JSON."),
+) -> None:
+    """Change values of a profile, validated first; only the changed sections are rewritten.
+
+    Colour models come from `balloon fit`; here only which target is active.
+    """
+    from balloon_cli.profile_edit import set_file
+
+    path = profiles.resolve(name)
+    new = set_file(path, assignments)
+    if as_json:
+        console.out.print_json(json.dumps({"path": str(path), **profiles.to_dict(new)}))
+    else:
+        console.out.print(f"{path}: set " + ", ".join(assignments), markup=False)
