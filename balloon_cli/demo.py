@@ -7,6 +7,8 @@ runs, then that command's own output, so what you see is what you would type.
 from __future__ import annotations
 
 import shlex
+import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -65,6 +67,24 @@ def main(argv: list[str]) -> int:
     _balloon("eval", str(scene), "--profile", str(profile), "--truth", str(out / "scene.csv"),
              "--compare", "legacy", "--csv", str(out / "eval.csv"), "--plot", str(out / "plots"),
              "--force")
+
+    _step("7. the robot link: UART4 on, flash, read the packets as the flight controller would")
+    robot = out / "robot.toml"
+    shutil.copyfile(profile, robot)
+    _balloon("profile", "set", str(robot), "output.uart=on", "output.uart.baud=115200")
+    # a camera on two pseudo-terminals, USB and UART4, as a real one is wired to a robot
+    print(f"$ balloon emulate --video {shlex.quote(str(scene))} &", flush=True)
+    emulator = subprocess.Popen([sys.executable, "-m", "balloon_cli", "emulate", "--video",
+                                 str(scene)], stdout=subprocess.PIPE, text=True)
+    try:
+        usb = emulator.stdout.readline().strip()
+        uart = emulator.stdout.readline().strip().rpartition(" ")[2]
+        print(f"USB: {usb}, UART4: {uart}", flush=True)
+        _balloon("flash", "--profile", str(robot), "--port", usb)
+        _balloon("monitor", "--uart", uart, "--baud", "115200", "--frames", "20")
+    finally:
+        emulator.send_signal(signal.SIGINT)  # Ctrl-C: its normal end
+        emulator.wait(10)
 
     print(f"\ndemo finished in {time.perf_counter() - started:.1f} s; files in {out}/ "
           f"(the fit: {plot}; the scores: {out / 'plots'}/)")

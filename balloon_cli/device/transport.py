@@ -18,6 +18,7 @@ Byte protocol (MicroPython ``shared/runtime/pyexec.c``, device.md §3):
 from __future__ import annotations
 
 import ast
+import contextlib
 import re
 import struct
 import time
@@ -413,9 +414,12 @@ class Transport(FilesystemOps):
             sent += len(chunk)
             remaining -= len(chunk)
         self._write(b"\x04")  # ctrl-D: end of data
-        ack = self._read_until(b"\x04", "the camera to accept the pasted code")
-        if ack.strip(b"\x01") != b"\x04":
-            raise ProtocolError(f"unexpected bytes after raw-paste: {ack[:40]!r}", "retry")
+        # the acknowledgement comes before the code runs: kilobytes of anything else mean
+        # the camera is not in the paste any more (it reset and its main.py is talking)
+        ack = self._read_until(b"\x04", "the camera to accept the pasted code", cap=4096)
+        if ack is None or ack.strip(b"\x01") != b"\x04":
+            raise ProtocolError(f"unexpected bytes after raw-paste: {(ack or self._rx)[:40]!r}",
+                                "retry")
 
     # -- resets -----------------------------------------------------------------------------------
     def hard_reset(self) -> None:
@@ -472,7 +476,17 @@ class Transport(FilesystemOps):
                 raise DeviceError(str(exc)) from None
             return
         if not self.serial_number:
-            raise DeviceError("cannot reconnect: the port has no USB serial number", "reopen it by name")
+            # no USB serial (a pty such as `balloon emulate`'s, or a port whose USB details
+            # are hidden): the same device name is the only way back
+            name = getattr(self.port, "port", None)
+            if not name:
+                raise DeviceError("cannot reconnect: the port has no USB serial number or name",
+                                  "reopen it by name")
+            with contextlib.suppress(serial.SerialException, OSError):
+                self.port.close()
+            self.port = _ports.open_port(name, getattr(self.port, "baudrate",
+                                                       _ports.DEFAULT_BAUDRATE), timeout=_POLL)
+            return
         device = _ports.find_by_serial(self.serial_number, self.list_ports)
         if device is None:
             raise DeviceError(f"no camera with serial {self.serial_number} is connected")
