@@ -174,3 +174,26 @@ def test_console_script_and_module_entry_points(samples_csv: Path):
     out = subprocess.run([sys.executable, "-m", "balloon_cli", "nosuchcommand"],
                          capture_output=True, text=True)
     assert out.returncode == 2
+
+
+def test_fit_target_adds_and_replaces_one_target(cli, samples_csv: Path, tmp_path: Path):
+    rng = np.random.default_rng(6)
+    purple = tmp_path / "purple.csv"
+    write_csv(purple, rng.multivariate_normal([30, -40], [[20, 5], [5, 25]], size=800).round())
+    assert cli("fit", samples_csv, "-o", "both").exit_code == 0
+    r = cli("fit", purple, "-o", "both", "--target", "purple", "--json")
+    assert r.exit_code == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert data["target"] == "purple" and data["targets"] == ["both", "purple"]
+    p = P.load(tmp_path / "profiles" / "both.toml")
+    assert p.target_names == ("both", "purple") and p.active_name == "both"
+    assert p.require_colour("purple").n_samples == 800
+    green_before = p.require_colour("both")
+    # fitting purple again replaces that target only; without --target the active one
+    assert cli("fit", purple, "-o", "both", "--target", "purple", "--epsilon", "1").exit_code == 0
+    p = P.load(tmp_path / "profiles" / "both.toml")
+    assert p.require_colour("purple").epsilon == 1 and p.require_colour("both") == green_before
+    text = (tmp_path / "profiles" / "both.toml").read_text()
+    assert "[colour.targets.purple]" in text and 'active = "both"' in text
+    r = cli("fit", samples_csv, "-o", "both", "--target", "no good")
+    assert r.exit_code == 1 and "a target name is" in r.stderr

@@ -232,3 +232,29 @@ def test_under_real_micropython_the_packets_are_evals_too(two_colour_pngs):
     packets = decoder.feed(b"".join(data for _, data in res.uart_writes))
     assert len(packets) == 30 and decoder.bad_crc == 0 and decoder.skipped_bytes == 0
     assert without_dt(packets) == host_packets(profile, two_colour_pngs, range(30))
+
+
+def test_eval_scores_the_chosen_target(cli, two_colour_pngs, tmp_path):
+    path = tmp_path / "balloons.toml"
+    profiles.dump(two_targets(), path)
+    rows = {}
+    for target in ("green", "purple"):
+        csv_path = tmp_path / f"{target}.csv"
+        r = cli("eval", str(two_colour_pngs), "--profile", str(path), "--target", target,
+                "--csv", str(csv_path), "--json")
+        assert r.exit_code == 0, r.stderr
+        assert json.loads(r.stdout)["target"] == target
+        rows[target] = [row for row in csv_path.read_text().splitlines()[1:]]
+    h = two_targets().camera.resolution_wh[1]
+
+    def ys(target):
+        out = []
+        for row in rows[target]:
+            f = row.split(",")
+            if f[-4] in ("1", "True", "true"):
+                out.append(float(f[-2]))
+        return out
+
+    assert ys("green") and max(ys("green")) < h / 2 < min(ys("purple"))
+    r = cli("eval", str(two_colour_pngs), "--profile", str(path), "--target", "red")
+    assert r.exit_code == 1 and "has no target 'red' (its targets: green, purple)" in r.stderr
