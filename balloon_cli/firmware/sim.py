@@ -111,23 +111,17 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
         VideoError: the video cannot be opened.
         ValueError: ``frames`` < 0.
     """
-    from balloon_cli.device.emulator.board import Emulator
-    from balloon_cli.device.emulator.signals import HardReset, PowerOff
-    from balloon_cli.device.emulator.hardware import Hardware
-    from balloon_cli.device.emulator.repl import Firmware
-    from balloon_cli.device.emulator.runtime import EXCEPTION, Runtime
+    from balloon_cli.device.emulator import StopRun, run_headless
 
     if frames is not None and frames < 0:
         raise ValueError(f"frames must be >= 0, got {frames}")
-
-    class FramesDone(PowerOff):
-        """Unwinds the script at the frame limit (a BaseException the sandbox passes on)."""
-
     chunks: list[str] = []
     emit_text = on_output or chunks.append
     lines: list[SimLine] = []
     partial: list[str] = []
-    shown: list[int] = []
+    shown: list[int] = []   # snapshots so far (kept by the camera, read here for the lines)
+    uart_writes: list[tuple[int, bytes]] = []
+    pending = dict(uart_input or {})
 
     def emit(text: str) -> None:
         emit_text(text)
@@ -139,76 +133,30 @@ def run_script(source: str, video: str | os.PathLike[str], *, frames: int | None
         if rest:
             partial.append(rest)
 
-    class SimBoard(Emulator):
-        """A board with no USB link: prints go to the callback, input() gets EOF."""
-
-        def notify_booted(self) -> None:
-            pass  # never "plugged in": it must not show up as a port
-
-        def write(self, data: bytes) -> None:
-            if data:
-                emit(bytes(data).replace(b"\r\n", b"\n").decode("utf-8", "replace"))
-
-        def getc(self) -> int:
-            raise EOFError("no serial link in balloon sim")
-
-    try:
-        board = SimBoard(video=os.fspath(video), fps=fps)
-    except ValueError as exc:
-        raise VideoError(f"cannot simulate on {video}: {exc}") from None
-    firmware = Firmware(board)
-    hardware = Hardware(board)
-    board.hardware = firmware.hardware = hardware
-    camera = hardware.camera
-    uart_writes: list[tuple[int, bytes]] = []
-    robot = board.uart.attach(on_data=lambda data: uart_writes.append((len(shown), data)))
-    pending = dict(uart_input or {})
-
-    def snapshot():
-        if frames is not None and len(shown) >= frames:
-            raise FramesDone()
-        index = camera.skip()
-        frame = camera.render(camera.frames.frame(index))
-        data = pending.pop(len(shown), None)
+    def before_snapshot(k: int, robot) -> None:
+        if frames is not None and k >= frames:
+            raise StopRun()
+        data = pending.pop(k, None)
         if data:
             robot.write(data)
+
+    def snapshot_taken(index: int) -> None:
         shown.append(index)
-        return frame
 
-    camera.snapshot = snapshot  # the sensor/csi modules call camera.snapshot()
-
-    class SimRuntime(Runtime):
-        """No per-line interrupt checks: without a host nothing can ask for one (and the
-        line tracer costs a fifth of the run); Ctrl-C still reaches CPython directly."""
-
-        def _trace(self, frame, event, arg):
-            return None
-
-    runtime = SimRuntime(firmware)
-    firmware.runtime = runtime
     t0 = time.perf_counter()
-    traceback = ""
     try:
-        result = runtime.run(source, filename)
-        if result.status == EXCEPTION:
-            if result.traceback.rstrip().endswith("KeyboardInterrupt:"):
-                raise KeyboardInterrupt
-            stopped, traceback = "exception", result.traceback
-        else:
-            stopped = "ended"  # returned, or sys.exit()
-    except FramesDone:
-        stopped = "frames"
-    except (HardReset, PowerOff):
-        stopped = "reset"  # machine.reset() / machine.bootloader(): the board would restart
-    finally:
-        seconds = time.perf_counter() - t0
-        close = getattr(camera.frames, "close", None)
-        if close is not None:
-            close()
-    length = getattr(camera.frames, "_length", None)
-    return SimResult(stopped=stopped, snapshots=len(shown), source_frames=tuple(shown),
-                     video_frames=length, output="".join(chunks), traceback=traceback,
-                     camera_ms=float(hardware.clock.ms), seconds=seconds, lines=tuple(lines),
+        run = run_headless(source, os.fspath(video), fps=fps, on_output=emit,
+                           filename=filename, before_snapshot=before_snapshot,
+                           on_uart=lambda k, data: uart_writes.append((k, data)),
+                           on_snapshot=snapshot_taken)
+    except ValueError as exc:
+        raise VideoError(f"cannot simulate on {video}: {exc}") from None
+    seconds = time.perf_counter() - t0
+    stopped = "frames" if run.status == "stopped" else run.status
+    return SimResult(stopped=stopped, snapshots=len(run.snapshots),
+                     source_frames=run.snapshots, video_frames=run.video_frames,
+                     output="".join(chunks), traceback=run.traceback,
+                     camera_ms=run.camera_ms, seconds=seconds, lines=tuple(lines),
                      uart=b"".join(data for _, data in uart_writes),
                      uart_writes=tuple(uart_writes))
 

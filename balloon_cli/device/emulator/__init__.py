@@ -5,7 +5,8 @@ camera scripts with CPython against fake OpenMV modules fed by a video file (vir
 
 Reach it with ``serial.serial_for_url("emu://nicla?video=clip.mp4")`` (see
 :mod:`balloon_cli.device.protocol_emu`) or, for external tools such as mpremote, through a
-pseudo-terminal with :func:`serve_pty`.
+pseudo-terminal with :func:`serve_pty`. Without any link, :func:`run_headless` runs one
+script on a video (what `balloon sim` does).
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ from .registry import comports, shutdown_all
 
 __all__ = [
     "Emulator", "Link", "LinkDown", "Faults", "USB_VID", "USB_PID_OLD", "USB_PID_NEW",
-    "comports", "shutdown_all", "serve_pty", "PtyServer",
+    "comports", "shutdown_all", "serve_pty", "PtyServer", "run_headless", "HeadlessRun",
+    "StopRun",
 ]
 
 
@@ -25,4 +27,8 @@ def __getattr__(name: str):
         from . import pty
 
         return getattr(pty, name)
+    if name in ("run_headless", "HeadlessRun", "StopRun"):
+        from . import headless
+
+        return getattr(headless, name)
     raise AttributeError(name)

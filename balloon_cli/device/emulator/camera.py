@@ -7,6 +7,7 @@ and :meth:`Camera.snapshot` advances the clock to the next frame boundary.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -35,6 +36,10 @@ class Camera:
         self.hmirror = self.vflip = False
         self.frame_count = 0
         self.initialised = False
+        #: Called before every snapshot (a headless run's frame limit and UART feed).
+        self.before_snapshot: Callable[[], None] | None = None
+        #: Called with the video frame index of every snapshot taken.
+        self.after_snapshot: Callable[[int], None] | None = None
         self._views: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 
     def reset(self) -> None:
@@ -60,10 +65,14 @@ class Camera:
         Raises:
             RuntimeError: the sensor was not reset or has no pixel format / frame size.
         """
+        if self.before_snapshot is not None:
+            self.before_snapshot()
         if not self.initialised or self.pixformat is None or self.framesize is None:
             raise RuntimeError("Sensor is not initialized" if not self.initialised else
                                "Pixel format or frame size is not set")
         index = self.skip()
+        if self.after_snapshot is not None:
+            self.after_snapshot(index)
         rgb = self.frames.frame(index)
         keeps = getattr(self.frames, "keeps", None)
         return self.render(rgb, cache=bool(keeps and keeps(index)))

@@ -57,9 +57,12 @@ class DeviceStdout:
 class Runtime:
     """A MicroPython VM: globals, ``sys.modules``, cwd, and the interrupt tracer."""
 
-    def __init__(self, firmware: "Firmware") -> None:
+    def __init__(self, firmware: "Firmware", *, line_checks: bool = True) -> None:
+        """``line_checks=False``: no per-line check for a Ctrl-C or a reset from the host
+        (a headless run has no host; the tracer costs a fifth of the run)."""
         from .modules import make_builtin_modules
 
+        self.line_checks = line_checks
         self.firmware = firmware
         self.board = firmware.board
         self.hardware = firmware.hardware
@@ -108,7 +111,7 @@ class Runtime:
 
     def _exec(self, code, want_value: bool = False):
         previous = sys.gettrace()
-        sys.settrace(self._trace)
+        sys.settrace(self._trace if self.line_checks else None)
         try:
             with self.board.interrupt_armed():
                 self.board.check()
