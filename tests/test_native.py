@@ -110,8 +110,8 @@ def _bgr565(frame):
 
 
 def _run(profile, frames, compiled):
-    det = Detector(profile, compiled=compiled)
-    assert det._mods.compiled is compiled
+    det = Detector(profile, kernels="compiled" if compiled else "pure")
+    assert det._mods.compiled is compiled and det.compiled is compiled
     out = [det.step(f) for f in frames]
     return out, det.confidence, det.state
 
@@ -258,3 +258,24 @@ def test_tuple_grid_shares_cells_whose_values_did_not_change():
     assert third == first and third[1][2] is not second[1][2]
     with pytest.raises(ValueError, match=r"expected a \(3, 4, 2\) array"):
         grid(np.zeros((3, 5, 2), np.int32))
+
+
+@needs_native
+def test_pure_kernels_run_no_compiled_code(monkeypatch):
+    """Detector(kernels="pure") is chosen once: no compiled kernel is even looked up, and
+    it gives what the compiled one gives."""
+    import balloon_cli.imlib.blobs as imblobs
+    import balloon_cli.pipeline.measure as measure
+    from balloon_cli.pipeline.decisions import choose_kernels
+
+    profile, frames = disc_profile(), _clip()
+    want = _run(profile, frames, True)
+
+    def refuse(name):
+        raise AssertionError(f"the pure detector looked up the compiled {name!r}")
+
+    for module, attr in ((_native, "native"), (imblobs, "_native"), (measure, "_native")):
+        monkeypatch.setattr(module, attr, refuse)
+    _same(_run(profile, frames, False), want)
+    with pytest.raises(ValueError, match="kernels must be one of auto, compiled, pure"):
+        choose_kernels("fast")

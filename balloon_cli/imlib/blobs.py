@@ -770,6 +770,7 @@ def find_blobs(
     invert: bool = False,
     *,
     fields: Collection[str] | None = None,
+    native: bool = True,
 ) -> list[Blob]:
     """``img.find_blobs([threshold], ...)`` on a GRAYSCALE image, ROI = whole image.
 
@@ -793,6 +794,8 @@ def find_blobs(
             cheap ones: box, pixels, centroid, density, area, code, count) are exact.
             Groups: perimeter -> perimeter, compactness; corners -> corners,
             min_corners, solidity; rotation -> rotation; roundness -> roundness, elongation.
+        native: use the compiled kernel when it is built (False: the pure Python twin;
+            the results are the same).
 
     Returns:
         Blobs in the firmware's output order.
@@ -800,7 +803,7 @@ def find_blobs(
     Raises:
         ValueError: for a bad mask, stride or field name.
     """
-    kernel = _native("blobs_native")
+    kernel = _native("blobs_native") if native else None
     if kernel is None:
         return _find_blobs_py(mask, pixels_threshold, area_threshold, merge, margin, x_stride, y_stride,
                               threshold, invert, fields=fields)

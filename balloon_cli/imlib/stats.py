@@ -368,12 +368,14 @@ def _ab_means_from_sums(sums128: NDArray[np.int64], n: int, mean, many=None) -> 
     return q
 
 
-def _native_means(frame: NDArray, table: NDArray[np.uint16], rows: int, cols: int, ch: int, cw: int):
+def _native_means(frame: NDArray, table: NDArray[np.uint16], rows: int, cols: int, ch: int, cw: int,
+                  native: bool = True):
     """The compiled per-cell sums and block means (balloon_cli._native.means), or None
-    without the kernel. A BGR frame is packed to RGB565 by OpenCV first."""
-    from balloon_cli._native import native
+    without the kernel (or with ``native=False``). A BGR frame is packed to RGB565 by
+    OpenCV first."""
+    from balloon_cli._native import native as compiled
 
-    mod = native("means")
+    mod = compiled("means") if native else None
     if mod is None:
         return None
     if frame.ndim == 3:
@@ -385,14 +387,15 @@ def _native_means(frame: NDArray, table: NDArray[np.uint16], rows: int, cols: in
         f, table, r * ch, c * cw, ch, cw, k))
 
 
-def changed_cells_means(rows: int, cols: int, ch: int, cw: int, board: str = "nicla"):
+def changed_cells_means(rows: int, cols: int, ch: int, cw: int, board: str = "nicla", *,
+                        native: bool = True):
     """A compiled per-stream means function that recomputes only changed cells
     (``balloon_cli._native.means.ChangedCells``: call it with successive frames of one
-    stream, in one thread), or None without the compiled kernel. It returns nested
-    (a, b) tuples equal to :func:`ab_grid_means_lists` of each frame."""
-    from balloon_cli._native import native
+    stream, in one thread), or None without the compiled kernel (or with ``native=False``).
+    It returns nested (a, b) tuples equal to :func:`ab_grid_means_lists` of each frame."""
+    from balloon_cli._native import native as compiled
 
-    mod = native("means")
+    mod = compiled("means") if native else None
     if mod is None:
         return None
     n = ch * cw
@@ -400,22 +403,24 @@ def changed_cells_means(rows: int, cols: int, ch: int, cw: int, board: str = "ni
                             n <= _RISKY_ONLY_EXACT_N, _risky_distance(n))
 
 
-def ab_grid_means_lists(frame: NDArray, rows: int, cols: int, board: str = "nicla") -> list[list[list[int]]]:
+def ab_grid_means_lists(frame: NDArray, rows: int, cols: int, board: str = "nicla", *,
+                        native: bool = True) -> list[list[list[int]]]:
     """:func:`ab_grid_means_bgr` (3-D frames) or :func:`ab_grid_means_rgb565` (2-D) as
     ``rows`` lists of ``cols`` [a, b] lists of ints, the form the portable decisions read
-    (built directly by the compiled kernel when it is there)."""
+    (built directly by the compiled kernel when it is there and ``native`` allows it)."""
     f = np.asarray(frame)
     if (f.ndim == 2 and f.dtype == np.uint16) or (f.ndim == 3 and f.shape[2] == 3 and f.dtype == np.uint8):
         ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
-        fresh = changed_cells_means(rows, cols, ch, cw, board)  # a new one computes every cell
+        fresh = changed_cells_means(rows, cols, ch, cw, board, native=native)  # computes every cell
         if fresh is not None:
             return fresh.update(f).tolist()
-    means = ab_grid_means_bgr(f, rows, cols, board) if f.ndim == 3 else \
-        ab_grid_means_rgb565(f, rows, cols, board)
+    means = ab_grid_means_bgr(f, rows, cols, board, native=native) if f.ndim == 3 else \
+        ab_grid_means_rgb565(f, rows, cols, board, native=native)
     return means.tolist()
 
 
-def ab_grid_means_rgb565(frame_rgb565: NDArray[np.uint16], rows: int, cols: int, board: str = "nicla") -> NDArray[np.int64]:
+def ab_grid_means_rgb565(frame_rgb565: NDArray[np.uint16], rows: int, cols: int, board: str = "nicla", *,
+                         native: bool = True) -> NDArray[np.int64]:
     """Firmware ``get_statistics`` A and B means of every grid cell of an RGB565 frame.
 
     Equal to ``grid_means(rgb565_to_lab(frame_rgb565, board), rows, cols)[..., 1:]``
@@ -441,7 +446,7 @@ def ab_grid_means_rgb565(frame_rgb565: NDArray[np.uint16], rows: int, cols: int,
     if f.ndim != 2:
         raise ValueError(f"expected an (H, W) RGB565 frame, got shape {f.shape}")
     ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
-    fast = _native_means(f, table, rows, cols, ch, cw)
+    fast = _native_means(f, table, rows, cols, ch, cw, native)
     if fast is not None:
         return fast
     crop = f[: rows * ch, : cols * cw]
@@ -478,7 +483,8 @@ def ab_cell_means_rgb565(block_rgb565: NDArray[np.uint16], board: str = "nicla")
     return means[0], means[1]
 
 
-def ab_grid_means_bgr(frame_bgr: NDArray[np.uint8], rows: int, cols: int, board: str = "nicla") -> NDArray[np.int64]:
+def ab_grid_means_bgr(frame_bgr: NDArray[np.uint8], rows: int, cols: int, board: str = "nicla", *,
+                      native: bool = True) -> NDArray[np.int64]:
     """:func:`ab_grid_means_rgb565` of an OpenCV BGR888 frame truncated to RGB565.
 
     Equal to ``grid_means(rgb565_to_lab(bgr888_to_rgb565(frame_bgr), board), rows, cols)[..., 1:]``.
@@ -497,7 +503,7 @@ def ab_grid_means_bgr(frame_bgr: NDArray[np.uint8], rows: int, cols: int, board:
     if f.ndim != 3 or f.shape[2] != 3 or f.dtype != np.uint8:
         raise ValueError(f"expected an (H, W, 3) uint8 BGR frame, got {f.dtype} {f.shape}")
     ch, cw = _cell_geometry(f.shape[0], f.shape[1], rows, cols)
-    fast = _native_means(f, table, rows, cols, ch, cw)
+    fast = _native_means(f, table, rows, cols, ch, cw, native)
     if fast is not None:
         return fast
     packed = cv2.cvtColor(f[: rows * ch, : cols * cw], cv2.COLOR_BGR2BGR565)

@@ -1,15 +1,25 @@
-"""The decision functions the host detector calls: the compiled build of ``portable/``
-when it is installed and current, else the ``.py`` files themselves.
+"""Which kernels the host detector runs, chosen in one place.
 
-Both are the same source text (see :mod:`balloon_cli._native`); the compiled one is only
-faster. All four modules come from the same side, since ``frame`` calls the others.
+The decisions are the files of ``portable/``: their compiled build when it is installed and
+current, else the ``.py`` files themselves (the same source text, see
+:mod:`balloon_cli._native`; the compiled one is only faster; all four modules come from the
+same side, since ``frame`` calls the others). The measuring half has compiled kernels too
+(``means``, ``cellmask``, ``blobs_native``) with numpy twins. Results are identical either
+way (tests/test_native.py); ``BALLOON_NATIVE=0`` turns every compiled kernel off.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 from balloon_cli._native import PORTABLE, native
+
+#: The compiled measuring kernels the detector uses.
+MEASURE_KERNELS = ("means", "cellmask", "blobs_native")
+#: ``Detector(kernels=...)``: ``auto`` every compiled kernel that is built, ``compiled`` all
+#: of them or an error, ``pure`` none.
+CHOICES = ("auto", "compiled", "pure")
 
 
 def portable_modules(compiled: bool | None = None) -> SimpleNamespace:
@@ -32,3 +42,40 @@ def portable_modules(compiled: bool | None = None) -> SimpleNamespace:
                                "(run `make native`)")
         return pure
     return SimpleNamespace(**mods, compiled=True)
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The kernels one detector runs.
+
+    Attributes:
+        decisions: the portable decision modules (see :func:`portable_modules`).
+        native: measure with the compiled kernels where they are built (False: numpy).
+    """
+
+    decisions: SimpleNamespace
+    native: bool
+
+    @property
+    def compiled(self) -> bool:
+        """True when the compiled decisions and every compiled measuring kernel run."""
+        return bool(self.decisions.compiled and self.native
+                    and all(native(m) is not None for m in MEASURE_KERNELS))
+
+
+def choose_kernels(choice: str = "auto") -> Kernels:
+    """The :class:`Kernels` for ``auto``, ``compiled`` or ``pure`` (see :data:`CHOICES`).
+
+    Raises:
+        ValueError: an unknown choice.
+        RuntimeError: ``compiled`` when a kernel is not built or stale (``make native``).
+    """
+    if choice not in CHOICES:
+        raise ValueError(f"kernels must be one of {', '.join(CHOICES)}, got {choice!r}")
+    if choice == "pure":
+        return Kernels(portable_modules(False), native=False)
+    kernels = Kernels(portable_modules(True if choice == "compiled" else None), native=True)
+    if choice == "compiled" and not kernels.compiled:
+        raise RuntimeError("the compiled measuring kernels are not built or are stale "
+                           "(run `make native`)")
+    return kernels

@@ -8,7 +8,7 @@ from typing import Any, NamedTuple
 from numpy.typing import NDArray
 
 from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, box_l_max, sensor_frame
-from balloon_cli.pipeline.decisions import portable_modules
+from balloon_cli.pipeline.decisions import Kernels, choose_kernels
 from balloon_cli.pipeline.float32 import float32_modules, to_float32, to_float64
 from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.kalman import KalmanState
@@ -37,8 +37,9 @@ class Detector:
         profile: a profile with a colour model; its ``camera.framesize`` sets the
             resolution frames are processed at.
         board: LAB variant (``"nicla"``, the Nicla Vision's float path).
-        compiled: run the compiled build of the portable decisions (None = when it is
-            available, the default; False = the ``.py`` files; results are identical).
+        kernels: ``auto`` (default: every compiled kernel that is built), ``compiled``
+            (all, or RuntimeError), ``pure`` (the ``.py`` decisions and numpy measuring),
+            or a :class:`~balloon_cli.pipeline.decisions.Kernels`; results are identical.
         float32: decide in single precision, as the Nicla's MicroPython does
             (:mod:`balloon_cli.pipeline.float32`; pure Python, several times slower).
         target: the colour target to look for (name or id; None: the profile's active
@@ -52,16 +53,18 @@ class Detector:
     """
 
     def __init__(self, profile: Profile, *, board: str = "nicla",
-                 compiled: bool | None = None, float32: bool = False,
+                 kernels: str | Kernels = "auto", float32: bool = False,
                  target: str | int | None = None) -> None:
         self.profile = profile
-        self._compiled = compiled
+        self.kernels = kernels if isinstance(kernels, Kernels) else choose_kernels(kernels)
         self.float32 = bool(float32)
         self._mods = self._decisions()
         self._use_target(target)
         self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
-        self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board)
-        self._blobs = MaskBlobs(self.params)
+        native = self.kernels.native
+        self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board,
+                                native=native)
+        self._blobs = MaskBlobs(self.params, native=native)
         self._board = board
         self.reset()
 
@@ -84,23 +87,22 @@ class Detector:
         self._next_index = next_index
 
     def _decisions(self) -> Any:
-        return float32_modules() if self.float32 else portable_modules(self._compiled)
+        return float32_modules() if self.float32 else self.kernels.decisions
 
     @property
     def compiled(self) -> bool:
         """True when the compiled decisions, cell means, cell mask and find_blobs all run."""
-        from balloon_cli._native import native
-
-        return bool(self._mods.compiled and all(native(m) is not None for m in
-                                                ("means", "cellmask", "blobs_native")))
+        return not self.float32 and self.kernels.compiled
 
     def __getstate__(self) -> dict[str, Any]:  # picklable: modules are looked up again
         state = self.__dict__.copy()
         del state["_mods"]
+        state["kernels"] = "auto" if self.kernels.native else "pure"
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self.kernels = choose_kernels(state["kernels"])
         self._mods = self._decisions()
 
     def _confidence_rows(self) -> tuple[tuple[float, ...], ...]:

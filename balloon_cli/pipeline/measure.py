@@ -123,17 +123,20 @@ class CellMeans:
     Args:
         rows, cols: grid size.
         board: LAB variant of :mod:`balloon_cli.imlib.lab` (``"nicla"``).
+        native: use the compiled kernel when it is built (False: numpy only).
     """
 
-    def __init__(self, rows: int, cols: int, board: str = "nicla") -> None:
-        self.rows, self.cols, self.board = rows, cols, board
+    def __init__(self, rows: int, cols: int, board: str = "nicla", native: bool = True) -> None:
+        self.rows, self.cols, self.board, self.native = rows, cols, board, native
         self._local = threading.local()
 
     def __getstate__(self) -> dict[str, Any]:  # picklable (process pools): no thread state
-        return {"rows": self.rows, "cols": self.cols, "board": self.board}
+        return {"rows": self.rows, "cols": self.cols, "board": self.board,
+                "native": self.native}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(state["rows"], state["cols"], state["board"])  # type: ignore[misc]
+        self.__init__(state["rows"], state["cols"], state["board"],  # type: ignore[misc]
+                      state.get("native", True))
 
     def _stream(self, frame: NDArray[Any]) -> Any:
         """This thread's ChangedCells for frames of `frame`'s geometry, or None."""
@@ -147,7 +150,8 @@ class CellMeans:
                 return None
             self._local.key = key
             self._local.fn = changed_cells_means(self.rows, self.cols, h // self.rows,
-                                                 w // self.cols, self.board)
+                                                 w // self.cols, self.board,
+                                                 native=self.native)
         return self._local.fn
 
     def __call__(self, frame: NDArray[Any]) -> Sequence[Sequence[Sequence[int]]]:
@@ -162,7 +166,8 @@ class CellMeans:
         fn = self._stream(frame)
         if fn is not None:
             return fn(frame)
-        return ab_grid_means_lists(frame, self.rows, self.cols, self.board)
+        return ab_grid_means_lists(frame, self.rows, self.cols, self.board,
+                                   native=self.native)
 
 
 class MaskBlobs:
@@ -183,12 +188,14 @@ class MaskBlobs:
     buffer's stale pixels there do not matter). Without them, those two functions run.
     """
 
-    def __init__(self, params: dict[str, Any], size: int = 512) -> None:
+    def __init__(self, params: dict[str, Any], size: int = 512, native: bool = True) -> None:
         self.params = params
         self.size = size
+        self.native = native
         self._memo: OrderedDict[tuple, tuple[list[Blob], list[BlobTuple]]] = OrderedDict()
         self._local = threading.local()
-        cellmask, blobs = _native("cellmask"), _native("blobs_native")
+        cellmask, blobs = (_native("cellmask"), _native("blobs_native")) if native else \
+            (None, None)
         self._cellmask = self._find_blobs = None
         if cellmask is not None and blobs is not None:
             p = params
@@ -202,10 +209,10 @@ class MaskBlobs:
                                blobs.NEED_ALL, Blob, plain_blob(blobs))
 
     def __getstate__(self) -> dict[str, Any]:  # picklable (process pools): no kernels, no buffers
-        return {"params": self.params, "size": self.size}
+        return {"params": self.params, "size": self.size, "native": self.native}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(state["params"], state["size"])  # type: ignore[misc]
+        self.__init__(state["params"], state["size"], state.get("native", True))  # type: ignore[misc]
 
     def __call__(self, filled: Sequence[tuple[int, int]]) -> list[Blob]:
         return list(self._lookup(filled)[0])
@@ -235,7 +242,8 @@ class MaskBlobs:
 
     def _blobs(self, filled: Sequence[tuple[int, int]]) -> list[Blob]:
         if self._cellmask is None:
-            return mask_blobs(build_mask(filled, self.params), self.params)
+            return mask_blobs(build_mask(filled, self.params, native=self.native), self.params,
+                              native=self.native)
         if not filled:
             return []
         buf = getattr(self._local, "buf", None)
@@ -245,7 +253,8 @@ class MaskBlobs:
         return self._find_blobs(buf, *self._blob_args, window)
 
 
-def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any]) -> NDArray[np.uint8]:
+def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any], *,
+               native: bool = True) -> NDArray[np.uint8]:
     """The GRAYSCALE mask of a frame: cleared, filled cells drawn at 255, then
     ``binary([(127, 255)])``, ``close(k)``, ``open(k)``.
 
@@ -256,7 +265,7 @@ def build_mask(filled: Sequence[tuple[int, int]], params: dict[str, Any]) -> NDA
     Returns:
         (height, width) uint8 0/255 mask.
     """
-    kernel = _native("cellmask")
+    kernel = _native("cellmask") if native else None
     if kernel is None:
         return _build_mask_cv2(filled, params)
     return kernel.cell_mask(filled, params["cell_w"], params["cell_h"], params["width"],
@@ -319,13 +328,14 @@ def morph_open(mask: NDArray[np.uint8], k: int) -> NDArray[np.uint8]:
     return cv2.morphologyEx(mask, cv2.MORPH_OPEN, _kernel(k))
 
 
-def mask_blobs(mask: NDArray[np.uint8], params: dict[str, Any]) -> list[Blob]:
+def mask_blobs(mask: NDArray[np.uint8], params: dict[str, Any], *,
+               native: bool = True) -> list[Blob]:
     """``mask.find_blobs([(127, 255)], ...)`` with the profile's thresholds."""
     if not mask.any():
         return []
     return find_blobs(mask, pixels_threshold=params["pixels_threshold"],
                       area_threshold=params["area_threshold"], merge=params["merge"],
-                      margin=params["margin"])
+                      margin=params["margin"], native=native)
 
 
 def blob_tuple(b: Blob) -> BlobTuple:
