@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 
+from balloon_cli import boards as _boards
 from balloon_cli.errors import ProfileError
 from balloon_cli.fsio import atomic_write_text
 
@@ -35,7 +36,7 @@ SCHEMA_VERSION = 1
 
 #: Frame sizes the detector supports: name -> (width, height).
 FRAMESIZES: dict[str, tuple[int, int]] = {"HQVGA": (240, 160), "QVGA": (320, 240)}
-BOARDS = ("nicla-vision",)
+BOARDS = tuple(_boards.BOARDS)
 COLOUR_MODELS = ("gaussian", "mixture")
 #: Most Gaussian components of a ``mixture`` model / of a ``[colour.background]`` model: the
 #: camera evaluates every component for every cell (see balloon_cli.colour.mixture.op_counts).
@@ -51,8 +52,8 @@ MAX_NAME = 64
 #: The most colour targets one profile holds (the packet's target id is one byte; main.py
 #: keeps every target's parameters in memory and the robot switches between them).
 MAX_TARGETS = 8
-#: The Nicla Vision's header UART is UART4 (``pyb.UART(4, baud)``); it has no other.
-UART_BUSES = (4,)
+#: Every UART bus of a known board (the profile checks the bus against its own board).
+UART_BUSES = tuple(sorted({n for b in _boards.BOARDS.values() for n in b.uart_buses}))
 UART_BAUDS = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
 #: ``binary``: the fixed-size packet of :mod:`balloon_cli.link`; ``line``: the USB text line.
 UART_FORMATS = ("binary", "line")
@@ -394,6 +395,11 @@ class Camera:
         """(width, height) in pixels."""
         return FRAMESIZES[self.framesize]
 
+    @property
+    def board_info(self) -> _boards.Board:
+        """The :class:`balloon_cli.boards.Board` that ``board`` names."""
+        return _boards.get_board(self.board)
+
 
 @dataclass(frozen=True)
 class Detector:
@@ -586,6 +592,10 @@ class Profile:
                 0 <= self.active < max(1, len(self.targets))):
             _fail("colour.active", self.active, "must name one of the targets: "
                   + (", ".join(names) or "(none)"))
+        uart = self.output.uart
+        if uart is not None and uart.bus not in self.camera.board_info.uart_buses:
+            _fail("output.uart.bus", uart.bus, f"the {self.camera.board_info.title} has UART "
+                  + " or ".join(map(str, self.camera.board_info.uart_buses)))
         w, h = self.camera.resolution_wh
         d = self.detector
         if d.elongation_max > 1 and not self.profile.legacy:

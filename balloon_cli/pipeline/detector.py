@@ -36,7 +36,8 @@ class Detector:
     Args:
         profile: a profile with a colour model; its ``camera.framesize`` sets the
             resolution frames are processed at.
-        board: LAB variant (``"nicla"``, the Nicla Vision's float path).
+        board: LAB variant (:mod:`balloon_cli.imlib.lab`); default: the one of the
+            profile's ``camera.board`` (the Nicla Vision's float path, ``"nicla"``).
         kernels: ``auto`` (default: every compiled kernel that is built), ``compiled``
             (all, or RuntimeError), ``pure`` (the ``.py`` decisions and numpy measuring),
             or a :class:`~balloon_cli.pipeline.decisions.Kernels`; results are identical.
@@ -52,10 +53,11 @@ class Detector:
         (True, (118.4, 80.2))
     """
 
-    def __init__(self, profile: Profile, *, board: str = "nicla",
+    def __init__(self, profile: Profile, *, board: str | None = None,
                  kernels: str | Kernels = "auto", float32: bool = False,
                  target: str | int | None = None) -> None:
         self.profile = profile
+        board = board or profile.camera.board_info.lab
         self.kernels = kernels if isinstance(kernels, Kernels) else choose_kernels(kernels)
         self.float32 = bool(float32)
         self._mods = self._decisions()

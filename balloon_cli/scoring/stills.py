@@ -92,7 +92,7 @@ def score_still(detector: Detector, fr: LabelledFrame, *, label: str = DEFAULT_L
 
 def score_stills(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
                  label: str = DEFAULT_LABEL, repeats: int = DEFAULT_REPEATS,
-                 board: str = "nicla") -> StillScore:
+                 board: str | None = None) -> StillScore:
     """Score `profile` on every frame of `frames` (see the module docstring for the rule)."""
     from balloon_cli.pipeline import Detector
 
