@@ -15,6 +15,7 @@ Example:
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import os
 import sys
@@ -26,6 +27,8 @@ from typing import Any
 from balloon_cli import boards as _boards
 from balloon_cli.errors import ProfileError
 from balloon_cli.fsio import atomic_write_text
+
+log = logging.getLogger(__name__)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -1002,11 +1005,14 @@ def resolve(name_or_path: str | os.PathLike[str], *, for_writing: bool = False) 
         return Path(text)
     local = profiles_dir() / f"{text}.toml"
     if for_writing or local.exists():
+        log.info("profile %r is %s", text, local)
         return local
     from balloon_cli.resources import example_profiles
 
     shipped = example_profiles()
     if text in shipped:
+        log.info("profile %r is the example shipped with balloon: %s (none in %s)", text,
+                 shipped[text], profiles_dir())
         return shipped[text]
     known = sorted({p.stem for p in profiles_dir().glob("*.toml")} | set(shipped))
     raise ProfileError(f"profile {text!r} not found in {profiles_dir()}",

@@ -91,3 +91,14 @@ def test_a_huge_profile_name_is_refused():
     with pytest.raises(ProfileError, match="must be at most 64 characters"):
         P.Profile.new("x" * 100_000)
     assert P.Profile.new("x" * 64).name == "x" * 64
+
+
+def test_verbose_says_where_values_came_from(cli, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = cli("-v", "flash", "--profile", "green", "--dry-run")
+    assert r.exit_code == 0, r.stderr
+    assert "balloon: profile 'green' is the example shipped with balloon" in r.stderr
+    quiet = cli("flash", "--profile", "green", "--dry-run")
+    assert quiet.exit_code == 0 and "balloon: profile" not in quiet.stderr
+    r = cli("-v", "monitor", "--port", "emu://nicla", "--frames", "1", "--duration", "0.5")
+    assert "balloon: port emu://nicla (from --port)" in r.stderr

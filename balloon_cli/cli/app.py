@@ -8,6 +8,8 @@ and a documented exit code (README "Exit codes").
 
 from __future__ import annotations
 
+import logging
+
 import typer
 from typer.core import TyperGroup
 
@@ -53,6 +55,28 @@ app = typer.Typer(
 )
 
 
+class _ConsoleLog(logging.Handler):
+    """The library's log records (it never prints) as ``balloon: ...`` lines on stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        console.err.print(f"balloon: {record.getMessage()}", markup=False, highlight=False,
+                          soft_wrap=True)
+
+
+_HANDLER = _ConsoleLog()
+
+
+def _set_verbosity(level: int) -> None:
+    logger = logging.getLogger("balloon_cli")
+    logger.removeHandler(_HANDLER)
+    if level <= 0:
+        logger.setLevel(logging.WARNING)
+        return
+    logger.setLevel(logging.INFO if level == 1 else logging.DEBUG)
+    logger.addHandler(_HANDLER)
+    logger.propagate = False
+
+
 def _version(value: bool) -> None:
     if value:
         typer.echo(f"balloon {balloon_cli.__version__}")
@@ -67,10 +91,14 @@ def _root(
     trace: str = typer.Option(None, "--trace", metavar="FILE",
                               help="Log every byte on the serial link (hex and text) to FILE, "
                                    "or to stderr with -."),
+    verbose: int = typer.Option(0, "--verbose", "-v", count=True,
+                                help="Say where values came from (port, profile file, "
+                                     "kernels, ...) on stderr; -vv for more."),
 ) -> None:
     """Calibrate, deploy and score a colour-balloon tracker for the Arduino Nicla Vision."""
     from balloon_cli.device.trace import set_trace
 
+    _set_verbosity(verbose)
     if trace is None:
         set_trace(None)
         return

@@ -8,6 +8,7 @@ another OpenMV camera). ``list_ports`` is injectable everywhere so the rules are
 from __future__ import annotations
 
 import errno
+import logging
 import os
 from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
@@ -15,6 +16,8 @@ from typing import Callable, Iterable, Mapping
 import serial
 
 from .errors import DeviceError
+
+log = logging.getLogger(__name__)
 
 ENV_PORT = "BALLOON_PORT"
 DEFAULT_BAUDRATE = 115_200
@@ -121,13 +124,16 @@ def choose_port(port: str | None = None, *, env: Mapping[str, str] | None = None
         'emu://nicla'
     """
     if port and port != "auto":
+        log.info("port %s (from --port)", port)
         return port
     env = os.environ if env is None else env
     if env.get(ENV_PORT, "").strip():
+        log.info("port %s (from $%s)", env[ENV_PORT].strip(), ENV_PORT)
         return env[ENV_PORT].strip()
     ports = list((list_ports or _default_list_ports)())
     cameras = list_cameras(lambda: ports)
     if len(cameras) == 1:
+        log.info("port %s (auto-detected: %s)", cameras[0].device, cameras[0].describe())
         return cameras[0].device
     if not cameras:
         in_dfu = [p.device for p in ports

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import logging
 import re
 import struct
 import time
@@ -28,6 +29,8 @@ import serial
 
 from . import ports as _ports
 from .errors import ConnectionLost, DeviceError, DeviceTimeout, ProtocolError, RemoteError
+
+log = logging.getLogger(__name__)
 from .fsops import FileEntry, FilesystemOps
 
 RAW_BANNER = b"raw REPL; CTRL-B to exit\r\n"
@@ -383,6 +386,8 @@ class Transport(FilesystemOps):
             else:
                 raise ProtocolError(f"unexpected answer to the raw-paste request: {head!r}",
                                     "the link may be noisy, or the port is not a MicroPython REPL")
+            log.info("the camera has no raw-paste mode (answered %r): plain raw REPL from now",
+                     head)
             self.use_raw_paste = False
         for i in range(0, len(data), 256):
             self._write(data[i:i + 256])

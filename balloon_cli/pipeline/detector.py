@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -14,6 +15,8 @@ from balloon_cli.pipeline.params import params_from_profile
 from balloon_cli.pipeline.portable.kalman import KalmanState
 from balloon_cli.pipeline.result import ChosenBlob, FrameResult, build
 from balloon_cli.profile import Profile
+
+log = logging.getLogger(__name__)
 
 
 class Measured(NamedTuple):
@@ -63,6 +66,10 @@ class Detector:
         self._mods = self._decisions()
         self._use_target(target)
         self.resolution_wh: tuple[int, int] = (self.params["width"], self.params["height"])
+        log.info("detector: profile %r, target %r, %dx%d, %s kernels%s, LAB %s",
+                 profile.name, profile.targets[self.target].name, *self.resolution_wh,
+                 "compiled" if self.kernels.compiled else "pure-Python",
+                 ", float32 decisions" if self.float32 else "", board)
         native = self.kernels.native
         self._means = CellMeans(self.params["grid_rows"], self.params["grid_cols"], board,
                                 native=native)
