@@ -1,4 +1,5 @@
-"""Frame sources and sinks: videos, image sequences, and the annotated-video writer.
+"""Frame sources and sinks: videos, image sequences, and the annotated-video writer
+(H.264 when this OpenCV build can write it, else mp4v: :func:`choose_codec`).
 
 A source is any file OpenCV decodes as a video (mp4, avi, mkv, ...), a printf-style
 image sequence (``clip/image_%04d.jpg``), a directory of images, a glob
@@ -463,8 +464,112 @@ def draw_overlays(frame_bgr: NDArray[np.uint8], result: Any, params: dict[str, A
     return img
 
 
+#: FourCCs :class:`AnnotatedWriter` tries, in order: H.264 (``avc1`` is its mp4 tag, ``H264``
+#: the name other containers use; plays in browsers and every player), then MPEG-4 Part 2
+#: (``mp4v``, which every OpenCV build writes; VLC, ffmpeg and OpenCV play it, browsers
+#: may not). OpenCV's pip wheels carry no H.264 encoder, so there it is ``mp4v``.
+FOURCCS = ("avc1", "H264", "mp4v")
+
+#: What each FourCC is, for the report.
+CODEC_NAMES = {"avc1": "H.264", "H264": "H.264", "mp4v": "MPEG-4 Part 2"}
+
+#: (suffix, size) -> the first FourCC of FOURCCS that wrote a readable file (probed once).
+_CODEC_CACHE: dict[tuple[str, tuple[int, int], tuple[str, ...]], str | None] = {}
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence OpenCV's and FFmpeg's own lines on stderr (file descriptor 2) while an
+    encoder is tried: one that is missing prints several ("Could not find encoder"),
+    which would precede balloon's one-line messages."""
+    old_level = None
+    with contextlib.suppress(Exception):
+        old_level = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_SILENT)
+    saved = None
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 2)
+        finally:
+            os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        if saved is not None:
+            os.close(saved)
+        saved = None
+    try:
+        yield
+    finally:
+        if saved is not None:
+            os.dup2(saved, 2)
+            os.close(saved)
+        if old_level is not None:
+            cv2.utils.logging.setLogLevel(old_level)
+
+
+def _writes_readable(fourcc: str, suffix: str, size_wh: tuple[int, int], directory: Path
+                     ) -> bool:
+    """True when OpenCV opens a `fourcc` writer for `suffix` files of `size_wh` and the
+    two frames it writes decode again (an encoder may open and still write nothing)."""
+    import tempfile
+
+    try:
+        fd, name = tempfile.mkstemp(prefix=".balloon-codec-", suffix=suffix, dir=directory)
+    except OSError:  # not writable (yet): the system's temporary directory will do
+        fd, name = tempfile.mkstemp(prefix=".balloon-codec-", suffix=suffix)
+    os.close(fd)
+    try:
+        with _quiet_stderr():
+            writer = cv2.VideoWriter(name, cv2.VideoWriter_fourcc(*fourcc), 10.0, size_wh)
+            try:
+                if not writer.isOpened():
+                    return False
+                w, h = size_wh
+                for v in (40, 200):
+                    writer.write(np.full((h, w, 3), v, np.uint8))
+            finally:
+                writer.release()
+            cap = cv2.VideoCapture(name)
+            try:
+                n = 0
+                while n < 3:
+                    ok, frame = cap.read()
+                    if not ok or frame is None:
+                        break
+                    if (frame.shape[1], frame.shape[0]) != tuple(size_wh):
+                        return False
+                    n += 1
+                return n == 2
+            finally:
+                cap.release()
+    except cv2.error:
+        return False
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(name)
+
+
+def choose_codec(path: str | os.PathLike[str], size_wh: tuple[int, int],
+                 fourccs: tuple[str, ...] | None = None) -> str | None:
+    """The first of `fourccs` (default :data:`FOURCCS`) with which this OpenCV build writes
+    a readable `path`-like file (same suffix) of `size_wh`, or None. Probed with a two-frame
+    file beside `path`, once per suffix and size."""
+    fourccs = tuple(FOURCCS if fourccs is None else fourccs)
+    p = Path(path)
+    suffix = p.suffix.lower() or ".mp4"
+    key = (suffix, (int(size_wh[0]), int(size_wh[1])), fourccs)
+    if key not in _CODEC_CACHE:
+        directory = p.parent if str(p.parent) else Path(".")
+        _CODEC_CACHE[key] = next((f for f in fourccs
+                                  if _writes_readable(f, suffix, key[1], directory)), None)
+    return _CODEC_CACHE[key]
+
+
 class AnnotatedWriter:
-    """Write annotated frames to an mp4 (``mp4v``); the file appears only on success.
+    """Write annotated frames to a video, H.264 when this OpenCV build can, else ``mp4v``
+    (:data:`FOURCCS`; :attr:`codec` says which); the file appears only on success.
 
     Use as a context manager; frames go to a temporary file beside ``path`` that is
     renamed into place when the block ends without an error.
@@ -473,31 +578,53 @@ class AnnotatedWriter:
         path: the .mp4 to write.
         size_wh: frame (width, height).
         fps: frame rate of the output.
+        fourccs: the FourCCs to try, in order (default :data:`FOURCCS`).
+
+    Attributes:
+        codec: the FourCC used (set on entering), e.g. ``"mp4v"``.
+        codec_name: what it is (``"H.264"``, ``"MPEG-4 Part 2"``).
+        encoded_wh: the size in the file: ``size_wh``, one pixel wider or taller when odd
+            (the encoders store even sizes; the extra column or row is black, at the right
+            or bottom, so pixel coordinates are unchanged).
     """
 
     def __init__(self, path: str | os.PathLike[str], size_wh: tuple[int, int],
-                 fps: float = 10.0) -> None:
+                 fps: float = 10.0, fourccs: tuple[str, ...] | None = None) -> None:
         self.path = Path(path)
         self.size_wh = (int(size_wh[0]), int(size_wh[1]))
+        w, h = self.size_wh
+        self.encoded_wh = (w + w % 2, h + h % 2)
         self.fps = float(fps)
+        self.fourccs = tuple(FOURCCS if fourccs is None else fourccs)
         suffix = self.path.suffix or ".mp4"
         self._tmp = self.path.with_name(f".{self.path.stem}.partial{suffix}")
         self._writer: cv2.VideoWriter | None = None
         self.frames = 0
+        self.codec: str | None = None
+
+    @property
+    def codec_name(self) -> str | None:
+        return None if self.codec is None else CODEC_NAMES.get(self.codec, self.codec)
 
     def __enter__(self) -> AnnotatedWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise VideoError(f"cannot write {self.path}: {exc.strerror or exc}") from None
-        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*"mp4v"),
-                                       self.fps, self.size_wh)
-        if not self._writer.isOpened():
-            self._writer.release()
+        codec = choose_codec(self.path, self.encoded_wh, self.fourccs)
+        if codec is not None:
+            with _quiet_stderr():
+                self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*codec),
+                                               self.fps, self.encoded_wh)
+        if codec is None or self._writer is None or not self._writer.isOpened():
+            if self._writer is not None:
+                self._writer.release()
+            self._writer = None
             with contextlib.suppress(OSError):
                 self._tmp.unlink()
-            raise VideoError(f"cannot write video {self.path}",
-                             hint="OpenCV has no mp4v encoder for it; use a .mp4 name")
+            raise VideoError(f"cannot write video {self.path}: OpenCV has no encoder for it "
+                             f"(tried {', '.join(self.fourccs)})", hint="use a .mp4 name")
+        self.codec = codec
         return self
 
     def write(self, frame_bgr: NDArray[np.uint8]) -> None:
@@ -505,6 +632,10 @@ class AnnotatedWriter:
         assert self._writer is not None, "use AnnotatedWriter as a context manager"
         if (frame_bgr.shape[1], frame_bgr.shape[0]) != self.size_wh:
             frame_bgr = cv2.resize(frame_bgr, self.size_wh, interpolation=cv2.INTER_AREA)
+        if self.encoded_wh != self.size_wh:
+            frame_bgr = cv2.copyMakeBorder(frame_bgr, 0, self.encoded_wh[1] - self.size_wh[1],
+                                           0, self.encoded_wh[0] - self.size_wh[0],
+                                           cv2.BORDER_CONSTANT, value=(0, 0, 0))
         self._writer.write(frame_bgr)
         self.frames += 1
 

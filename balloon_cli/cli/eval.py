@@ -3,6 +3,7 @@ against a ground-truth file."""
 
 from __future__ import annotations
 
+import glob
 import json
 import math
 from pathlib import Path
@@ -36,10 +37,14 @@ def _share(v: float | None) -> str:
 
 def _summary_rows(report: EvalReport) -> list[tuple[str, str]]:
     n = max(report.frames, 1)
+    at = ""
+    if report.resized:  # the rule is the detector's: near_radius is in its pixels
+        at = f" at {report.resolution_wh[0]}x{report.resolution_wh[1]}"
     return [
         ("detected", f"{report.frames_detected}  ({100 * report.frames_detected / n:.1f}%)"),
         ("tracking", f"{report.frames_tracking}  ({100 * report.frames_tracking / n:.1f}%)"),
-        ("lock switches", f"{report.lock_switches}  (steps > {report.switch_distance:g} px)"),
+        ("lock switches",
+         f"{report.lock_switches}  (steps > {report.switch_distance:g} px{at})"),
         ("jitter (median / p95)", f"{_fmt(report.jitter_median)} / {_fmt(report.jitter_p95)}"),
         ("speed", f"{report.fps:.1f} frames/s  ({report.seconds:.2f} s; "
                   + ("compiled kernels)" if report.compiled else "pure Python)")),
@@ -102,27 +107,67 @@ def _render(report: EvalReport) -> None:
         table.add_row("csv", d["csv"], *pad)
     if d["out"]:
         table.add_row("annotated video", d["out"], *pad)
+    if report.frames_out_path:
+        table.add_row("frame PNGs", f"{report.frames_out_count} in {report.frames_out_path}",
+                      *pad)
     if report.plot_paths:
-        table.add_row("plots", str(Path(report.plot_paths[0]).parent), *pad)
+        table.add_row("plots", f"{len(report.plot_paths)} PNGs in "
+                               f"{Path(report.plot_paths[0]).parent}", *pad)
+    if report.resized:
+        iw, ih = report.input_size_wh
+        dw, dh = report.resolution_wh
+        where = (f"input pixels ({iw}x{ih}); the detector's ({dw}x{dh}) in the CSV's det_* "
+                 f"columns" if d["csv"] else
+                 f"input pixels ({iw}x{ih}), scaled from the detector's {dw}x{dh}")
+        table.add_row("coordinates", where, *pad)
     console.out.print(table)
+    if report.out_codec:
+        console.out.print(_codec_line(report), soft_wrap=True, highlight=False)
+
+
+def _codec_line(report: EvalReport) -> str:
+    """The one line that says how the annotated video is encoded."""
+    from balloon_cli.video import CODEC_NAMES
+
+    name = CODEC_NAMES.get(report.out_codec, report.out_codec)
+    line = (f"annotated video codec: {name} ({report.out_codec}), "
+            f"{report.input_size_wh[0]}x{report.input_size_wh[1]}")
+    if name != "H.264":
+        line += "; no H.264 encoder in this OpenCV build (browsers may not play it)"
+    return line
 
 
 def _check_outputs(video: str, profile: str, truth: Path | None, csv_path: Path | None,
-                   out: Path | None, plot: Path | None, force: bool) -> None:
+                   out: Path | None, plot: Path | None, force: bool,
+                   frames_out: Path | None = None) -> None:
     """The output rule (README): before any frame is read."""
     from balloon_cli import profile as profiles
+    from balloon_cli.errors import OutputError
     from balloon_cli.fsio import check_outputs
-    from balloon_cli.scoring.eval import PLOT_FILES
+    from balloon_cli.scoring.eval import plot_files
+    from balloon_cli.video import IMAGE_SUFFIXES
 
     try:
         profile_path = profiles.resolve(profile)
     except BalloonError:
         profile_path = None     # evaluate() says why, in its own words
-    outputs: dict[str, Path | None] = {"--csv": csv_path, "--out": out, "--plot": plot}
+    outputs: dict[str, Path | None] = {"--csv": csv_path, "--out": out, "--plot": plot,
+                                       "--frames-out": frames_out}
     if plot is not None and plot.is_dir():  # the plots it would replace
-        outputs.update({f"--plot ({name})": plot / name for name in PLOT_FILES})
-    check_outputs(outputs, [Path(video), profile_path, truth], force=force,
-                  directories=("--plot",))
+        outputs.update({f"--plot ({name})": plot / name
+                        for name in plot_files(truth is not None)})
+    source = Path(video)
+    inputs: list[Path | None] = [source, profile_path, truth]
+    if source.is_dir() or source.suffix.lower() in IMAGE_SUFFIXES or "%" in source.name \
+            or glob.has_magic(video):
+        # images (a directory, a pattern, a glob): PNGs written among them would join them
+        inputs.append(source if source.is_dir() else source.parent)
+    check_outputs(outputs, inputs, force=force, directories=("--plot", "--frames-out"))
+    if frames_out is not None and frames_out.is_dir() and not force \
+            and any(frames_out.iterdir()):
+        raise OutputError(f"--frames-out {frames_out} is not empty",
+                          hint="pass --force to write into it (frame_NNNNN.png files of the "
+                               "same frames are replaced), or name a new directory")
 
 
 def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
@@ -209,8 +254,14 @@ def eval_(
                                                       "[default: its active one]."),
     csv_path: Path = typer.Option(None, "--csv", help="Write one CSV row per frame."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
-    out: Path = typer.Option(None, "--out", help="Write an annotated mp4 (cells, blob, "
-                                                 "track cross, uncertainty circle)."),
+    out: Path = typer.Option(None, "--out", help="Write an annotated video at the input's "
+                             "resolution (H.264 when OpenCV can, else mp4v; the report says "
+                             "which): confidence heat map, chosen blob, track cross, "
+                             "uncertainty, truth box, frame number, lock state, score."),
+    frames_out: Path = typer.Option(None, "--frames-out", metavar="DIR",
+                                    help="Write DIR/frame_NNNNN.png per frame: the frame with "
+                                    "overlays, the confidence map, the grid's values and "
+                                    "the mask (an existing non-empty DIR needs --force)."),
     start: int = typer.Option(0, "--start", min=0, help="First frame index (0-based)."),
     end: int = typer.Option(None, "--end", min=1, help="Stop before this frame index."),
     stride: int = typer.Option(1, "--stride", min=1, help="Take every N-th frame."),
@@ -228,8 +279,10 @@ def eval_(
                                     "CVAT file."),
     margin: float = typer.Option(10.0, "--margin", help="On target = track point inside "
                                  "the truth box grown by this many pixels."),
-    plot: Path = typer.Option(None, "--plot", help="Write error.png, trajectory.png, "
-                              "precision.png and success.png into DIR (needs --truth)."),
+    plot: Path = typer.Option(None, "--plot", metavar="DIR", help="Write PNG plots into "
+                              "DIR: trajectory.png and timeline.png (track, confidence, "
+                              "lock over time); with --truth also error.png, precision.png "
+                              "and success.png."),
     fail_under: list[str] = typer.Option(None, "--fail-under", metavar="METRIC=VALUE",
                                          help="Exit 3 when a score is below VALUE "
                                          f"(repeatable; {', '.join(FAIL_UNDER_METRICS)})."),
@@ -238,30 +291,33 @@ def eval_(
     float32: bool = typer.Option(False, "--float32", help="Decide in single precision, as "
                                  "the Nicla's MicroPython does (slower)."),
     force: bool = typer.Option(False, "--force", help="Replace existing --csv/--out/--plot "
-                                                      "files."),
+                                                      "files, write into a non-empty "
+                                                      "--frames-out DIR."),
 ) -> None:
     """Run the camera's detector offline, frame by frame, and summarise the track.
 
     Without ground truth it reports detections, lock time, lock switches and the
     jitter of the locked track. With --truth it also scores the track: precision at
     20 px, success AUC, recall, false-lock rate, target switches, re-acquisition
-    time and MOTA (see balloon_cli.scoring.metrics for the rules).
+    time and MOTA (see balloon_cli.scoring.metrics for the rules). Positions (CSV, JSON,
+    plots, videos) are in the input's pixels; the CSV's det_* columns are the detector's.
     """
     if end is not None and end <= start:
         raise typer.BadParameter(f"must be greater than --start ({start})", param_hint="--end")
     limits = _parse_fail_under(fail_under or [])
     if not (math.isfinite(margin) and margin >= 0):
         raise _usage(f"--margin must be >= 0 pixels, got {margin:g}")
-    for flag, value in (("--fail-under", limits), ("--plot", plot),
+    for flag, value in (("--fail-under", limits),
                         ("--truth-id", truth_id), ("--truth-label", truth_label)):
         if value is not None and value != {} and truth is None:
             raise _usage(f"{flag} needs --truth FILE")
     from balloon_cli.truth.boxes import is_boxes_file
 
-    _check_outputs(video, profile, truth, csv_path, out, plot, force)
+    _check_outputs(video, profile, truth, csv_path, out, plot, force, frames_out)
 
     if truth is not None and is_boxes_file(truth):
         for flag, value in (("--csv", csv_path), ("--out", out), ("--plot", plot),
+                            ("--frames-out", frames_out),
                             ("--fail-under", limits or None), ("--compare", compare),
                             ("--truth-id", truth_id), ("--truth-label", truth_label)):
             if value is not None:
@@ -269,10 +325,10 @@ def eval_(
         _stills(video, truth, profile, label, scene_gap, as_json, target)
         return
     kwargs = dict(start=start, end=end, stride=stride, csv_path=csv_path, out_path=out,
-                  float32=float32, target=target)
+                  float32=float32, target=target, plot_dir=plot, frames_out=frames_out)
     if truth is not None:
         kwargs.update(truth=truth, truth_id=truth_id, truth_label=truth_label,
-                      margin_px=margin, plot_dir=plot)
+                      margin_px=margin)
     if compare is not None:
         kwargs.update(compare_legacy=True)
     from balloon_cli.scoring.eval import evaluate  # here: it loads the detector (OpenCV, imlib)

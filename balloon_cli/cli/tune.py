@@ -60,7 +60,8 @@ def tune(
                                help="Write the best profile here (NAME or path) "
                                     "[default: BASE-tuned]."),
     table_path: Path = typer.Option(None, "--table", help="Write every trial as CSV."),
-    plot: Path = typer.Option(None, "--plot", help="Write a PNG: tuning vs held-out score."),
+    plot: Path = typer.Option(None, "--plot", help="Write a PNG: each trial's objective on "
+                              "the tuning frames (x) against the held-out frames (y)."),
     top: int = typer.Option(10, "--top", min=1, help="Trials shown in the table."),
     force: bool = typer.Option(False, "--force", help="Write the tuned profile even when it "
                                                        "scores below the base profile on "

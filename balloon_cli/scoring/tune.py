@@ -510,31 +510,54 @@ def table_csv(trials: Sequence[Trial], space: dict[str, tuple[float, float]],
     return buf.getvalue()
 
 
+#: How the plot names each objective.
+_OBJECTIVE_TEXT = {"hits-2fl": "hits − 2 × false locks", "auc": "success AUC"}
+
+
 def search_png(series: Sequence[tuple[str, Sequence[Trial]]], objective: str,
-               title: str) -> bytes:
+               title: str, profile: str | None = None) -> bytes:
     """Tuning vs held-out objective of every trial, one colour per series (a scene left
-    out, or the interleaved split); each series' best circled, its base crossed."""
+    out, or the interleaved split); each series' best circled, its base crossed.
+    `profile` names the base profile in the title."""
+    from matplotlib.lines import Line2D
+
     from balloon_cli.colour.plot import new_figure
 
-    fig = new_figure()
+    what = _OBJECTIVE_TEXT.get(objective, objective)
+    fig = new_figure((7.2, 6.2))
     ax = fig.add_subplot()
+    handles = []
     for name, trials in series:
         ok = [t for t in trials if not t.error]
         if not ok:
             continue
-        dots = ax.scatter([t.value for t in ok], [t.held_value for t in ok], s=14, alpha=0.6,
-                          label=name)
+        # trials with the same two scores coincide: one dot, its area the count
+        counts: dict[tuple[float, float], int] = {}
+        for t in ok:
+            counts[(t.value, t.held_value)] = counts.get((t.value, t.held_value), 0) + 1
+        dots = ax.scatter([x for x, _ in counts], [y for _, y in counts],
+                          s=[14 * n for n in counts.values()], alpha=0.6,
+                          label=f"{name} ({len(ok)} trials)")
+        handles.append(dots)
         colour = dots.get_facecolor()[0]
         best = max(ok, key=_rank_key)
         ax.scatter([best.value], [best.held_value], s=120, facecolors="none",
                    edgecolors=[colour], linewidths=2)
         if ok[0].index == 0:
             ax.scatter([ok[0].value], [ok[0].held_value], marker="x", s=80, color=[colour])
-    ax.set_title(title)
-    ax.set_xlabel(f"tuning frames: {objective} (what the search maximises)")
-    ax.set_ylabel(f"held-out frames: {objective}")
+    handles += [Line2D([], [], ls="none", marker="o", ms=10, mfc="none", mec="0.3", mew=2,
+                       label="best trial (chosen on tuning frames only)"),
+                Line2D([], [], ls="none", marker="x", ms=8, color="0.3",
+                       label="base profile (trial 0, unchanged)")]
+    base = f"base profile {profile}: " if profile else ""
+    ax.set_title(f"balloon tune, {base}{objective} ({what}) of each trial\n{title}",
+                 fontsize=10)
+    ax.set_xlabel(f"on the tuning frames: {what} (what the search maximises)")
+    ax.set_ylabel(f"on the held-out frames: {what}")
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", title="o best, x base profile")
+    ax.legend(handles=handles, loc="best", fontsize=8,
+              title="a dot per trial (random parameters);\nlarger: several with equal scores",
+              title_fontsize=8)
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return buf.getvalue()
@@ -637,7 +660,7 @@ def tune(sources: Sequence[str | os.PathLike[str]], truths: Sequence[str | os.Pa
         plot_path = Path(plot)
         title = ("leave one scene out: each scene scored by the search on the others"
                  if folds else "interleaved held-out frames (not a test of generalisation)")
-        atomic_write_bytes(plot_path, search_png(series, objective, title))
+        atomic_write_bytes(plot_path, search_png(series, objective, title, base.name))
     return TuneReport(tuple(done), best, done[0], best_profile, objective, box, where, split,
                       tuple(folds), held_base, held_best, refused, profile_path, table_path,
                       plot_path)

@@ -57,7 +57,9 @@ def test_sim_matches_eval_on_a_moving_disc(disc_mp4, legacy):
 
 
 def test_sim_matches_balloon_eval_csv(disc_mp4, tmp_path):
-    """The same frames through `evaluate()` itself: its CSV rows agree with the camera's."""
+    """The same frames through `evaluate()` itself: its CSV rows agree with the camera's.
+    The clip is 320x240 and the camera (profile) 240x160: the camera's values are the CSV's
+    det_* columns (blob_*/track_* are the same, scaled to the input's pixels)."""
     profile = green()
     lines, loop = sim_lines(profile, disc_mp4, SETUP + 70 - FIRST)
     out = tmp_path / "eval.csv"
@@ -70,12 +72,12 @@ def test_sim_matches_balloon_eval_csv(disc_mp4, tmp_path):
         assert row["tracking"] == str(int(f.tracking))
         assert row["detected"] == str(int(f.box is not None))
         if f.box is not None:
-            box = (row["blob_x"], row["blob_y"], row["blob_w"], row["blob_h"])
+            box = (row["det_blob_x"], row["det_blob_y"], row["det_blob_w"], row["det_blob_h"])
             assert box == tuple(map(str, f.box))
             assert row["score"] == f"{f.score:.3f}"
         if f.tracking:
-            assert float(row["track_x"]) == pytest.approx(f.x, abs=5e-4)
-            assert float(row["radius"]) == pytest.approx(f.radius, abs=5e-4)
+            assert float(row["det_track_x"]) == pytest.approx(f.x, abs=5e-4)
+            assert float(row["det_radius"]) == pytest.approx(f.radius, abs=5e-4)
     assert report.frames_tracking == sum(parse_frame_line(x).tracking for x in lines)
 
 

@@ -244,15 +244,18 @@ def test_eval_scores_the_chosen_target(cli, two_colour_pngs, tmp_path):
                 "--csv", str(csv_path), "--json")
         assert r.exit_code == 0, r.stderr
         assert json.loads(r.stdout)["target"] == target
-        rows[target] = [row for row in csv_path.read_text().splitlines()[1:]]
+        rows[target] = [row for row in csv_path.read_text().splitlines()]
     h = two_targets().camera.resolution_wh[1]
 
-    def ys(target):
+    def ys(target):  # the detector's track y (det_track_y), in the pixels of h
+        header, *lines = rows[target]
+        names = header.split(",")
+        tracking, track_y = names.index("tracking"), names.index("det_track_y")
         out = []
-        for row in rows[target]:
+        for row in lines:
             f = row.split(",")
-            if f[-4] in ("1", "True", "true"):
-                out.append(float(f[-2]))
+            if f[tracking] in ("1", "True", "true"):
+                out.append(float(f[track_y]))
         return out
 
     assert ys("green") and max(ys("green")) < h / 2 < min(ys("purple"))

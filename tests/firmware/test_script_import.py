@@ -439,8 +439,10 @@ def test_the_written_profile_in_balloon_eval_equals_the_script(disc_mp4, tmp_pat
     for row, line in zip(rows, lines):
         f = line.split(",")
         assert row["tracking"] == f[3]
-        assert (row["track_x"], row["track_y"], row["radius"]) == tuple(f[4:7])
-        assert (row["blob_x"], row["blob_y"], row["blob_w"], row["blob_h"]) == tuple(f[7:11])
+        # the camera's values at its resolution: the CSV's det_* columns (the clip is larger)
+        assert (row["det_track_x"], row["det_track_y"], row["det_radius"]) == tuple(f[4:7])
+        assert (row["det_blob_x"], row["det_blob_y"], row["det_blob_w"],
+                row["det_blob_h"]) == tuple(f[7:11])
         assert row["score"] == (f"{float(f[11]):.3f}" if f[11] else "")
 
 

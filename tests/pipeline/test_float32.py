@@ -14,6 +14,7 @@ from balloon_cli.pipeline import Detector
 from balloon_cli.pipeline.float32 import F32, float32_modules, to_float32
 from balloon_cli.pipeline.portable import blobs as real_blobs
 from balloon_cli.scoring.eval import csv_row, evaluate
+from balloon_cli.scoring.overlay import Scale
 from balloon_cli.synth import Renderer, get_scene
 
 
@@ -84,9 +85,10 @@ def test_eval_float32_is_the_float32_detector(tmp_path, clean):
     paths = sorted(d.iterdir())
     assert len(rows) == len(paths) == 100
     differs = 0
+    scale = Scale.between(det.resolution_wh, report.input_size_wh)  # CSV: input pixels
     for k, (row, path) in enumerate(zip(rows, paths)):
         frame = cv2.imread(str(path))
-        assert row.split(",") == csv_row(det.step(frame, k), path.name)
-        differs += row.split(",") != csv_row(plain.step(frame, k), path.name)
+        assert row.split(",") == csv_row(det.step(frame, k), path.name, scale)
+        differs += row.split(",") != csv_row(plain.step(frame, k), path.name, scale)
     assert differs > 0     # the CSV shows the float32 values, not float64's
     assert to_float32([1.5, (2, 0.1)]) == [F32(1.5), (2, F32(0.1))]

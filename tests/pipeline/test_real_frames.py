@@ -58,10 +58,10 @@ def _locks(rows, scale: float, margin: float = 10.0) -> tuple[int, int]:
         x, y, w, h = (v * scale for v in (x, y, w, h))
         r = rows[name]
         if r["detected"] == "1":
-            cx, cy = float(r["blob_cx"]), float(r["blob_cy"])
+            cx, cy = float(r["det_blob_cx"]), float(r["det_blob_cy"])  # detector pixels
             blob_ok += x <= cx <= x + w and y <= cy <= y + h
         if r["tracking"] == "1":
-            tx, ty = float(r["track_x"]), float(r["track_y"])
+            tx, ty = float(r["det_track_x"]), float(r["det_track_y"])
             track_ok += x - margin <= tx <= x + w + margin and y - margin <= ty <= y + h + margin
     return blob_ok, track_ok
 

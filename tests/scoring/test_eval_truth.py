@@ -161,7 +161,7 @@ def test_usage_errors(cli, clip, truth, args, line):
 
 
 @pytest.mark.parametrize("args, flag", [
-    (["--fail-under", "auc=0.5"], "--fail-under"), (["--plot", "p"], "--plot"),
+    (["--fail-under", "auc=0.5"], "--fail-under"),
     (["--truth-id", "1"], "--truth-id"), (["--truth-label", "b"], "--truth-label"),
 ])
 def test_options_that_need_truth(cli, clip, args, flag):
