@@ -174,6 +174,8 @@ def sample(
         saved = f"{run.rows} samples from {run.frames} frames saved to {run.path}" if run.path \
             else "no frame arrived; nothing saved"
         garbled = f"; {run.garbled} garbled lines skipped" if run.garbled else ""
+        if run.lost:
+            garbled += f"; {run.lost} frames lost on the way"
         console.out.print(f"{saved}{garbled}", markup=False)
     if run.error is not None:
         raise run.error

@@ -199,7 +199,7 @@ def monitor(
         try:
             result = run_monitor(transport, duration_s=duration, max_frames=frames,
                                  on_frame=on_frame, on_text=on_text,
-                                 on_reconnect=on_reconnect)
+                                 on_reconnect=on_reconnect, on_silent=console.warn)
         except Interrupted as exc:
             result, interrupted = exc.result, exc
         finally:

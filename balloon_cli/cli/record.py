@@ -106,11 +106,12 @@ def record(
 
 def _summary(run) -> str:
     if run.path is None:
-        return "no frame arrived; nothing saved"
+        return "nothing saved" if run.error is not None else "no frame arrived; nothing saved"
     w, h = run.size_wh
     where = f"{run.path}/" if run.kind != "mp4" else str(run.path)
     what = {"mp4": "frames", "jpeg": "JPEG frames", "bmp": "RGB565 BMP frames"}[run.kind]
-    text = f"{run.frames} {what} ({w}x{h}) saved to {where}, times in {run.times_path}"
+    times = f"times in {run.times_path}" if run.times_path is not None else "no times file"
+    text = f"{run.frames} {what} ({w}x{h}) saved to {where}, {times}"
     if run.fps is not None:
         text += f"; {run.fps:.1f} fps camera time"
     if run.wall_fps is not None and run.bytes_per_second is not None:

@@ -1,6 +1,7 @@
 """The check field of the camera's text lines (`F,` per-frame lines of main.py, `S,` sample
-lines): CRC-16/CCITT-FALSE (polynomial 0x1021, initial value 0xFFFF, no reflection) over
-the UTF-8 bytes of the line before ``,<check>``, written in decimal.
+lines, `J,`/`R,` frame lines of record.py): CRC-16/CCITT-FALSE (polynomial 0x1021, initial
+value 0xFFFF, no reflection) over the UTF-8 bytes of the line before ``,<check>``, written in
+decimal.
 
 A sum of the values (the sampler's old check) lets two errors of opposite sign cancel
 (frame 24 -> 4 with -22 -> -2), and a byte sum (main.py's old check) misses swapped bytes;

@@ -123,7 +123,13 @@ def parse_frame_line(line: str, line_format: int = LINE_FORMAT) -> FrameLine | N
     Args:
         line_format: the header's ``format`` (2: CRC-16 check; 1: the older byte sum).
     """
-    text = line.strip()
+    try:
+        return _parse_frame_line(line.strip(), line_format)
+    except ValueError:  # a number too long to convert (more than 4300 digits)
+        return None
+
+
+def _parse_frame_line(text: str, line_format: int) -> FrameLine | None:
     body, sep, check = text.rpartition(",")
     if not sep or not body.startswith("F,") or not _INT.match(check):
         return None
@@ -160,7 +166,7 @@ def parse_header(line: str, marker: str = HEADER_MARKER) -> dict | None:
         return None
     try:
         value = ast.literal_eval(text[len(marker) + 1:])
-    except (ValueError, SyntaxError, MemoryError, RecursionError):
+    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
         return None
     return value if isinstance(value, dict) else None
 
@@ -290,12 +296,16 @@ TextCallback = Callable[[str, MonitorStats], None]
 
 #: Give up after this many reconnects in a row with no intact frame line between them.
 MAX_RECONNECTS = 5
+#: Warn (once) when the port has been open this long without an intact frame line (the
+#: robot link's monitor, :func:`balloon_cli.firmware.uart.follow`, uses it too).
+SILENT_S = 3.0
 
 
 def monitor(transport, *, duration_s: float | None = None, max_frames: int | None = None,
             on_frame: FrameCallback | None = None, on_text: TextCallback | None = None,
             reconnect_timeout: float = 10.0,
-            on_reconnect: Callable[[int], None] | None = None) -> MonitorResult:
+            on_reconnect: Callable[[int], None] | None = None,
+            on_silent: Callable[[str], None] | None = None) -> MonitorResult:
     """Follow the camera's per-frame lines until a limit, Ctrl-C, or the camera is gone.
 
     Args:
@@ -310,6 +320,9 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
         on_reconnect: called with the attempt number (1, 2, ...) before each reconnect;
             after :data:`MAX_RECONNECTS` in a row without a frame between them, the monitor
             gives up (``stopped == "disconnected"``).
+        on_silent: called once with a hint when the port has been open for :data:`SILENT_S`
+            (since it was opened, reopened or the last frame) without an intact frame line:
+            the camera runs something else, sits at the REPL, or the link garbles it all.
 
     Returns:
         A :class:`MonitorResult`; ``stopped == "disconnected"`` carries the error when the
@@ -334,6 +347,8 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
 
     in_a_row = 0
     frames_then = 0
+    last_frame_at = time.monotonic()
+    warned = False
     try:
         while True:
             reason = done()
@@ -357,13 +372,36 @@ def monitor(transport, *, duration_s: float | None = None, max_frames: int | Non
                 except DeviceError as exc:
                     return MonitorResult(stats, "disconnected", exc)
                 stats.reconnects += 1
+                last_frame_at = time.monotonic()  # the port is open again: count from now
                 continue
+            before = stats.frames
             for line in lines:
                 _handle_line(line, stats, on_frame, on_text)
                 if done() is not None:
                     break
+            if stats.frames > before:
+                last_frame_at = time.monotonic()
+            elif not warned and on_silent is not None and \
+                    time.monotonic() - last_frame_at >= SILENT_S:
+                warned = True
+                on_silent(silence_hint(stats, reader.partial))
     except KeyboardInterrupt:
         raise Interrupted(MonitorResult(stats, "interrupted")) from None
+
+
+def silence_hint(stats: MonitorStats, partial: str = "") -> str:
+    """What :func:`monitor` tells ``on_silent``: no frame line for :data:`SILENT_S`, and what
+    came instead (`partial`: the text after the last complete line, e.g. a REPL prompt)."""
+    head = f"no frame line for {SILENT_S:g} s"
+    fix = "is main.py the detector? (balloon flash --profile P)"
+    if partial.rstrip().endswith(">>>"):
+        return f"{head}: the camera is at the REPL prompt, main.py is not running; {fix}"
+    if stats.garbled and not stats.other:
+        return (f"{head}, {stats.garbled} garbled lines: check the USB cable; if it is fine, "
+                f"{fix}")
+    if stats.other:
+        return f"{head}, {stats.other} other lines: {fix}"
+    return f"{head} (nothing at all from the camera): {fix}"
 
 
 def _handle_line(line: str, stats: MonitorStats, on_frame: FrameCallback | None,

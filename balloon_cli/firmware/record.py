@@ -3,13 +3,20 @@
 The camera runs ``firmware_templates/record.py.j2`` with the profile's frame size, FOV and
 locked gains (what the detector sees) and prints one checked line per frame::
 
-    J,<frame>,<ms>,<len>,<check>,<base64 JPEG>            default (img.compress(quality=Q))
-    R,<frame>,<ms>,<len>,<check>,<base64 RGB565 pixels>   --raw (little-endian, row by row)
+    J,<frame>,<ms>,<len>,<base64 JPEG>,<check>            default (img.compress(quality=Q))
+    R,<frame>,<ms>,<len>,<base64 RGB565 pixels>,<check>   --raw (little-endian, row by row)
 
 ``<frame>`` counts the camera's frames from 0, ``<ms>`` is camera time since the first one,
-``<len>`` the decoded byte count and ``<check>`` its CRC-32 in hex (a plain byte sum mod 2**32
-on firmware without ``binascii.crc32``; the ``BALLOON-RECORD {...}`` header says which). A line
-that fails any check is a torn or garbled frame: it is dropped and counted, never written.
+``<len>`` the decoded byte count and ``<check>`` a CRC of the line's bytes before
+``,<check>``, so the frame number and time are checked too: the CRC-32 of
+``binascii.crc32`` in hex (the firmware's C code: cheap on a 13 kB line), or, on a firmware
+without it, the CRC-16/CCITT-FALSE of main.py's ``F,`` lines in decimal
+(:mod:`balloon_cli.firmware.linecheck`; Python code on the camera, about 20 times slower).
+The ``BALLOON-RECORD {...}`` header says ``'format': 2`` and which (``'check'``); a header without ``format`` (record.py of
+an older balloon, format 1) means ``J,<frame>,<ms>,<len>,<check>,<base64>`` with ``<check>``
+the data's CRC-32 in hex, or its byte sum mod 2**32 (header ``'check': 'sum32'``), and is
+still read. A line that fails any check is a torn or garbled frame: it is dropped and
+counted, never written.
 
 Outputs (chosen by ``-o``):
 
@@ -25,7 +32,11 @@ Outputs (chosen by ``-o``):
   dropped frames).
 
 Everything is written under temporary names and moved into place when recording stops for any
-reason (done, Ctrl-C, unplugged), so what arrived is kept and the mp4 is finalised and plays.
+reason (done, Ctrl-C, unplugged, a full disk), so what arrived is kept and the mp4 is finalised
+and plays. A full disk stops the recording with one error naming the file that could not be
+written; the frames before it are kept. The mp4 encoder cannot report a failed write, so
+recording stops while the disk still has room for the mp4's index and the times file
+(:data:`RESERVE_BYTES`).
 """
 
 from __future__ import annotations
@@ -33,6 +44,7 @@ from __future__ import annotations
 import ast
 import binascii
 import contextlib
+import errno
 import os
 import re
 import shutil
@@ -47,9 +59,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from balloon_cli.device.session import stream_script
-from balloon_cli.errors import BalloonError, DeviceError, Interrupted, OutputError, VideoError
+from balloon_cli.device.session import StopStream, stream_script
+from balloon_cli.errors import BalloonError, Interrupted, OutputError, VideoError
 from balloon_cli.firmware import templates
+from balloon_cli.firmware.linecheck import crc16
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
 
@@ -62,6 +75,22 @@ _FRAME_RE = re.compile(r"frame_(\d{5,})\.(jpg|bmp)")
 #: The mp4's frame rate is measured over this much camera time (or this many frames).
 FPS_WINDOW_MS, FPS_WINDOW_FRAMES = 1000, 30
 DEFAULT_FPS = 10.0
+HEADER_MARKER = "BALLOON-RECORD"
+#: The per-frame line format record.py writes (the header's ``format``): 2 = CRC-16 of the
+#: line; 1 = the older layout with the data's CRC-32 or byte sum.
+LINE_FORMAT = 2
+#: Format 1's ``check`` values (the header's ``check``): of the data only.
+FORMAT1_CHECKS = ("crc32", "sum32")
+#: Format 2's: of the whole line, ``crc32`` in hex (binascii.crc32, the camera's C code) or
+#: ``crc16`` in decimal (a firmware without crc32: the CRC-16 of linecheck in Python).
+LINE_CHECKS = ("crc32", "crc16")
+_HEX = re.compile(rb"[0-9a-f]{1,8}")
+#: A frame is only written while the output's disk has this much room left, plus
+#: :data:`RESERVE_PER_FRAME` per frame recorded: enough for the mp4's index (written when
+#: the encoder is released) and the times CSV.
+RESERVE_BYTES = 1 << 20
+RESERVE_PER_FRAME = 64
+_FIELD = re.compile(rb"[0-9]{1,12}")
 
 
 class RecordError(BalloonError):
@@ -86,23 +115,68 @@ class Frame:
 
 
 def checksum(data: bytes, kind: str = "crc32") -> int:
-    """The per-frame check the camera computes: ``crc32`` or ``sum32`` (byte sum & 0xffffffff)."""
+    """Format 1's per-frame check of the data: ``crc32`` or ``sum32`` (byte sum & 0xffffffff)."""
     if kind == "sum32":
         return int(np.frombuffer(data, np.uint8).sum(dtype=np.uint64)) & 0xFFFFFFFF
     return binascii.crc32(data) & 0xFFFFFFFF
 
 
-def format_frame_line(frame: Frame, check: str = "crc32") -> bytes:
-    """The line the camera prints for `frame` (without the newline); tests use it."""
+def line_check(body: bytes, check: str = "crc32") -> bytes:
+    """Format 2's ``<check>`` of a line whose bytes before ``,<check>`` are `body`."""
+    if check == "crc16":
+        return b"%d" % crc16(body)
+    return b"%x" % (binascii.crc32(body) & 0xFFFFFFFF)
+
+
+def format_frame_line(frame: Frame, line_format: int = LINE_FORMAT,
+                      check: str = "crc32") -> bytes:
+    """The line the camera prints for `frame` (without the newline); tests use it.
+
+    Args:
+        line_format: 2 (a CRC of the line, last: `check` ``crc32`` or ``crc16``) or 1 (an
+            older record.py: the data's `check`, ``crc32`` or ``sum32``, before the base64).
+    """
     tag = b"R" if frame.raw else b"J"
-    head = b"%s,%d,%d,%d,%x," % (tag, frame.frame, frame.t_ms, len(frame.data),
-                                 checksum(frame.data, check))
-    return head + binascii.b2a_base64(frame.data, newline=False)
+    b64 = binascii.b2a_base64(frame.data, newline=False)
+    if line_format == 1:
+        head = b"%s,%d,%d,%d,%x," % (tag, frame.frame, frame.t_ms, len(frame.data),
+                                     checksum(frame.data, check))
+        return head + b64
+    body = b"%s,%d,%d,%d,%s" % (tag, frame.frame, frame.t_ms, len(frame.data), b64)
+    return body + b"," + line_check(body, check)
 
 
-def parse_frame_line(line: bytes, check: str = "crc32") -> Frame | None:
-    """Parse one ``J,...`` / ``R,...`` line; None if torn or garbled in any way."""
-    parts = line.strip().split(b",", 5)
+def parse_frame_line(line: bytes, line_format: int = LINE_FORMAT,
+                     check: str = "crc32") -> Frame | None:
+    """Parse one ``J,...`` / ``R,...`` line; None if torn or garbled in any way.
+
+    Args:
+        line_format: the header's ``format`` (see :func:`header_format`).
+        check: the header's ``check``: format 1's data check (``crc32``, ``sum32``) or
+            format 2's line check (``crc32``, ``crc16``).
+    """
+    text = line.strip()
+    if line_format == 1:
+        return _parse_format1(text, check)
+    body, sep, value = text.rpartition(b",")
+    shape = _FIELD if check == "crc16" else _HEX
+    if not sep or not shape.fullmatch(value) or line_check(body, check) != value:
+        return None
+    parts = body.split(b",", 4)
+    if len(parts) != 5 or parts[0] not in (b"J", b"R") or \
+            not all(_FIELD.fullmatch(p) for p in parts[1:4]):
+        return None
+    try:
+        data = binascii.a2b_base64(parts[4], strict_mode=True)
+    except (ValueError, binascii.Error):
+        return None
+    if len(data) != int(parts[3]):
+        return None
+    return Frame(frame=int(parts[1]), t_ms=int(parts[2]), raw=parts[0] == b"R", data=data)
+
+
+def _parse_format1(text: bytes, check: str) -> Frame | None:
+    parts = text.split(b",", 5)
     if len(parts) != 6 or parts[0] not in (b"J", b"R"):
         return None
     try:
@@ -113,6 +187,27 @@ def parse_frame_line(line: bytes, check: str = "crc32") -> Frame | None:
     if n < 0 or t_ms < 0 or len(data) != size or checksum(data, check) != value:
         return None
     return Frame(frame=n, t_ms=t_ms, raw=parts[0] == b"R", data=data)
+
+
+def parse_header(line: bytes) -> dict | None:
+    """The ``BALLOON-RECORD {...}`` header's dict, or None if `line` is not one (or garbled)."""
+    text = line.strip()
+    marker = HEADER_MARKER.encode() + b" "
+    if not text.startswith(marker):
+        return None
+    header = _literal(text[len(marker):])
+    return header if isinstance(header, dict) else None
+
+
+def header_format(header: dict) -> tuple[int, str]:
+    """(line format, its check) that a header announces: no ``format`` key is an older
+    record.py (format 1); an unknown value is taken as this one's; an unknown check as
+    ``crc32``."""
+    fmt = header.get("format", 1)
+    if type(fmt) is not int or fmt not in (1, LINE_FORMAT):
+        fmt = LINE_FORMAT
+    check = header.get("check")
+    return fmt, check if check in (FORMAT1_CHECKS if fmt == 1 else LINE_CHECKS) else "crc32"
 
 
 # ----------------------------------------------------------------------------- outputs
@@ -191,8 +286,11 @@ class Recorder:
         self._times: list[tuple[int, int, int]] = []
         self._pending: list[tuple[Frame, NDArray[np.uint8]]] = []  # mp4 frames before the fps is known
         self._writer: cv2.VideoWriter | None = None
+        self._encoded = 0  # mp4 frames handed to the encoder
         self._tmp: Path | None = None
         self._created_dir = False
+        #: True once the output is under its final name (the times CSV may still fail).
+        self.in_place = False
         try:
             if self.directory_output:
                 self._created_dir = not self.path.exists()
@@ -214,11 +312,26 @@ class Recorder:
             return False
         return any(_FRAME_RE.fullmatch(p.name) for p in self.path.iterdir())
 
+    #: How frames reach the disk (the full-disk tests replace these): the OS write of an image
+    #: file, the encoder's write of an mp4 frame, and the free bytes of a directory.
+    raw_write = staticmethod(os.write)
+    video_write = staticmethod(cv2.VideoWriter.write)
+    free_bytes = staticmethod(lambda path: shutil.disk_usage(path).free)
+
     def write(self, frame: Frame, size_wh: tuple[int, int]) -> bool:
         """Store one checked frame of `size_wh` (width, height); False if it cannot be decoded
-        (then nothing is stored)."""
+        (then nothing is stored).
+
+        Raises:
+            OutputError: the frame could not be written (a full disk): stop recording and
+                :meth:`commit`, which keeps the frames before it (the message says how many).
+        """
         assert not self.closed and self._tmp is not None
         index = self.frames
+        try:
+            self._check_room()
+        except OSError as exc:
+            raise self._stopped(exc, index, kept=index) from None
         if frame.raw:
             w, h = size_wh
             if len(frame.data) != w * h * 2:
@@ -237,26 +350,73 @@ class Recorder:
                 self.size_wh = (int(bgr.shape[1]), int(bgr.shape[0]))
             elif (bgr.shape[1], bgr.shape[0]) != self.size_wh:
                 return False
-            if self._writer is None:
-                self._pending.append((frame, bgr))
-                span = frame.t_ms - self._pending[0][0].t_ms
-                if span >= FPS_WINDOW_MS or len(self._pending) >= FPS_WINDOW_FRAMES:
-                    self._open_writer()
-            else:
-                self._writer.write(bgr)
+            try:
+                if self._writer is None:
+                    self._pending.append((frame, bgr))
+                    span = frame.t_ms - self._pending[0][0].t_ms
+                    if span >= FPS_WINDOW_MS or len(self._pending) >= FPS_WINDOW_FRAMES:
+                        self._open_writer()
+                else:
+                    self._encode(bgr)
+            except OSError as exc:
+                raise self._stopped(exc, index, kept=self._encoded) from None
         self.size_wh = self.size_wh or size_wh
         self._times.append((index, frame.t_ms, frame.frame))
         self.frames += 1
         return True
 
+    def _check_room(self) -> None:
+        """ENOSPC once the disk lacks the room to finish the output (:data:`RESERVE_BYTES`):
+        the mp4 encoder writes its index only when released, and cannot report a failed
+        write."""
+        assert self._tmp is not None
+        need = RESERVE_BYTES + RESERVE_PER_FRAME * (self.frames + 1)
+        try:
+            free = self.free_bytes(self._tmp if self.directory_output else self._tmp.parent)
+        except OSError:
+            return  # cannot tell: the write itself will say
+        if free < need:
+            raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} ({free} bytes free, "
+                                        f"{need} needed to finish the recording)")
+
+    def _stopped(self, exc: OSError, index: int, kept: int) -> OutputError:
+        """Forget what was not written and say so: frame `index` failed, `kept` frames stay."""
+        if self.directory_output:
+            target = self.path / FRAME_NAME.format(index, ".bmp" if self.raw else ".jpg")
+        else:
+            target = self.path
+            if self._writer is not None:
+                self._pending = []  # the encoder has what it was given; the rest is lost
+        self.frames = kept
+        del self._times[kept:]
+        saved = (f"the {kept} frame{'' if kept == 1 else 's'} before it "
+                 f"{'is' if kept == 1 else 'are'} kept" if kept else "no frame was saved")
+        return OutputError(f"cannot write {target}: {exc.strerror or exc}; {saved}",
+                           hint="free some disk space, then record again")
+
     def _write_file(self, index: int, suffix: str, data: bytes) -> None:
         assert self._tmp is not None
         name = self._tmp / FRAME_NAME.format(index, suffix)
         try:
-            with open(name, "wb") as handle:
-                handle.write(data)
+            fd = os.open(name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_BINARY", 0),
+                         0o666)
         except OSError as exc:
-            raise OutputError(f"cannot write {name}: {exc.strerror or exc}") from None
+            raise self._stopped(exc, index, kept=index) from None
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[self.raw_write(fd, view):]
+        except OSError as exc:
+            os.close(fd)
+            with contextlib.suppress(OSError):
+                name.unlink()  # no half frame: it frees the space it took, too
+            raise self._stopped(exc, index, kept=index) from None
+        os.close(fd)
+
+    def _encode(self, bgr: NDArray[np.uint8]) -> None:
+        assert self._writer is not None
+        self.video_write(self._writer, bgr)
+        self._encoded += 1
 
     def _open_writer(self) -> None:
         assert self._tmp is not None and self.size_wh is not None
@@ -271,33 +431,57 @@ class Recorder:
                              "this OpenCV build may lack FFmpeg; record JPEG frames with -o DIR/")
         self._writer = writer
         for _frame, bgr in self._pending:
-            writer.write(bgr)
+            self._encode(bgr)
         self._pending = []
 
     def commit(self) -> Path:
         """Finalise the output (release the encoder, move files into place) and write the
-        times CSV; returns the output path."""
+        times CSV; returns the output path.
+
+        Raises:
+            OutputError: naming the file that could not be written; :attr:`in_place` says
+                whether the output itself was kept (then only its times CSV is missing).
+        """
         assert not self.closed and self._tmp is not None
+        failure = None
         try:
             if self.directory_output:
                 self._commit_directory()
             else:
                 if self._writer is None and self._pending:
-                    self._open_writer()
+                    try:
+                        self._open_writer()
+                    except OSError as exc:
+                        failure = self._stopped(exc, self._encoded, kept=self._encoded)
+                        if not self.frames:
+                            raise failure from None
                 assert self._writer is not None
                 self._writer.release()
                 self._writer = None
                 if not self._tmp.exists() or self._tmp.stat().st_size == 0:
                     raise VideoError(f"the video encoder wrote nothing for {self.path}")
+                if not _plays(self._tmp):
+                    raise OutputError(f"cannot write {self.path}: the video encoder could not "
+                                      f"finish it (a full disk?)",
+                                      hint="free some disk space, or record JPEG frames with "
+                                           "-o DIR/")
                 os.chmod(self._tmp, 0o644)
                 os.replace(self._tmp, self.path)
                 self._tmp = None
+            self.in_place = True
             lines = [",".join(TIMES_COLUMNS)] + [f"{i},{t},{n}" for i, t, n in self._times]
-            atomic_write_text(self.times_path, "\n".join(lines) + "\n")
+            try:
+                atomic_write_text(self.times_path, "\n".join(lines) + "\n")
+            except OutputError as exc:
+                where = f"{self.path}/" if self.directory_output else str(self.path)
+                raise OutputError(f"{exc.message}; {where} is kept ({self.frames} frames) "
+                                  f"without it", hint="free some disk space") from None
         except OSError as exc:
             raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None
         finally:
             self._close()
+        if failure is not None:
+            raise failure
         return self.path
 
     def _commit_directory(self) -> None:
@@ -373,8 +557,8 @@ class RecordRun:
         seconds: wall-clock time of the session (the camera script's set-up included).
         stream_seconds: wall-clock time from the first frame line to the last.
         link_bytes: bytes of frame lines received from the camera.
-        stopped: ``done``, ``interrupted`` or ``disconnected``.
-        error: the device error that ended the session, if any.
+        stopped: ``done``, ``interrupted``, ``disconnected`` or ``stopped`` (a write failed).
+        error: the device or output error that ended the session, if any.
     """
 
     path: Path | None
@@ -390,7 +574,7 @@ class RecordRun:
     stream_seconds: float
     link_bytes: int
     stopped: str
-    error: DeviceError | None = None
+    error: BalloonError | None = None
 
     @property
     def wall_fps(self) -> float | None:
@@ -470,20 +654,20 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
     """
     script = render_script(profile, raw=recorder.raw, quality=quality, frames=frames,
                            duration_s=duration_s)
-    state = {"check": "crc32", "size_wh": profile.camera.resolution_wh, "done": None,
-             "last": -1, "torn_tail": False, "undecodable": 0, "bytes": 0,
-             "first_ms": None, "last_ms": None, "t_first": None, "t_last": None}
+    state = {"format": LINE_FORMAT, "check": "crc32", "size_wh": profile.camera.resolution_wh,
+             "done": None, "last": -1, "torn_tail": False, "intact": 0, "undecodable": 0,
+             "bytes": 0, "t_first": None, "t_last": None}
+    failures: list[OutputError] = []
     started = time.monotonic()
 
     def on_line(line: bytes) -> None:
         text = line.strip()
         if not text:
             return
-        if text.startswith(b"BALLOON-RECORD "):
-            header = _literal(text[len(b"BALLOON-RECORD "):])
-            if isinstance(header, dict):
-                if header.get("check") in ("crc32", "sum32"):
-                    state["check"] = header["check"]
+        if text.startswith(HEADER_MARKER.encode() + b" "):
+            header = parse_header(text)
+            if header is not None:
+                state["format"], state["check"] = header_format(header)
                 if isinstance(header.get("width"), int) and isinstance(header.get("height"), int):
                     state["size_wh"] = (header["width"], header["height"])
             return
@@ -498,36 +682,48 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
             state["t_first"] = now
         state["t_last"] = now
         state["bytes"] += len(line) + 1
-        frame = parse_frame_line(text, state["check"])
+        frame = parse_frame_line(text, state["format"], state["check"])
         if frame is None or frame.raw != recorder.raw or frame.frame <= state["last"]:
             state["torn_tail"] = True
-        elif not recorder.write(frame, state["size_wh"]):
-            state["undecodable"] += 1
-            state["last"], state["torn_tail"] = frame.frame, False
         else:
+            state["intact"] += 1
+            try:
+                written = recorder.write(frame, state["size_wh"])
+            except OutputError as exc:   # the disk is full: stop, keep the frames before it
+                failures.append(exc)
+                state["last"], state["torn_tail"] = frame.frame, False
+                raise StopStream() from None
+            if not written:
+                state["undecodable"] += 1
             state["last"], state["torn_tail"] = frame.frame, False
-            if state["first_ms"] is None:
-                state["first_ms"] = frame.t_ms
-            state["last_ms"] = frame.t_ms
         if progress is not None:
-            progress(RecordProgress(recorder.frames, _dropped(state, recorder.frames),
+            progress(RecordProgress(recorder.frames, _dropped(state),
                                     state["bytes"], now - state["t_first"]))
 
     stopped, error = stream_script(transport, script, on_line, keep_output=False)
+    if failures:
+        error = failures[0]
     path = times = None
     if recorder.frames:
-        path = recorder.commit()
-        times = recorder.times_path
+        try:
+            path = recorder.commit()
+            times = recorder.times_path
+        except OutputError as exc:   # the output may be in place, without its times
+            path = recorder.path if recorder.in_place else None
+            error = exc if error is None else OutputError(
+                f"{error.message}, but {exc.message}", hint=error.hint)
     else:
         recorder.discard()
+    kept = recorder.frames if path is not None else 0
+    kept_times = recorder._times
     camera_s = 0.0
     fps = None
-    if state["first_ms"] is not None:
-        camera_s = (state["last_ms"] - state["first_ms"]) / 1000.0
-        if recorder.frames > 1 and camera_s > 0:
-            fps = (recorder.frames - 1) / camera_s
-    run = RecordRun(path=path, times_path=times, kind=recorder.kind, frames=recorder.frames,
-                    dropped=_dropped(state, recorder.frames),
+    if kept_times and kept:
+        camera_s = (kept_times[kept - 1][1] - kept_times[0][1]) / 1000.0
+        if kept > 1 and camera_s > 0:
+            fps = (kept - 1) / camera_s
+    run = RecordRun(path=path, times_path=times, kind=recorder.kind, frames=kept,
+                    dropped=_dropped(state),
                     size_wh=recorder.size_wh or state["size_wh"], fps=fps,
                     video_fps=recorder.fps if recorder.kind == "mp4" else None,
                     camera_seconds=camera_s, seconds=time.monotonic() - started,
@@ -539,16 +735,26 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
     return run
 
 
-def _dropped(state: dict, kept: int) -> int:
+def _dropped(state: dict) -> int:
     # Frames the camera numbered (its counter, its final count, or a torn line after the last
-    # good frame) that did not make it into the output.
+    # good frame) that did not arrive intact and decodable (a frame that arrived intact but
+    # found the disk full is not "dropped": the error says what happened to it).
     sent = state["done"] if state["done"] is not None else \
         state["last"] + 1 + (1 if state["torn_tail"] else 0)
-    return max(0, sent - kept)
+    return max(0, sent - state["intact"] + state["undecodable"])
+
+
+def _plays(path: Path) -> bool:
+    """True when OpenCV opens the mp4 at `path` and finds frames in it (its index was written)."""
+    cap = cv2.VideoCapture(str(path))
+    try:
+        return bool(cap.isOpened()) and cap.get(cv2.CAP_PROP_FRAME_COUNT) > 0
+    finally:
+        cap.release()
 
 
 def _literal(text: bytes):
     try:
         return ast.literal_eval(text.decode("utf-8", "replace").strip())
-    except (ValueError, SyntaxError, MemoryError, RecursionError):
+    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
         return None

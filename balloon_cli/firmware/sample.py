@@ -223,6 +223,9 @@ class SampleRun:
         frames: complete frames received.
         rows: CSV rows written (9 per frame; with --append, only this session's).
         garbled: lines that failed their check and were skipped.
+        lost: frames the camera sent that did not arrive intact, from its frame counter (and
+            its final count): a garbled line can hold two frames (a lost newline) or half of
+            one, so this, not `garbled`, is what ``frames + lost`` adds up to.
         stopped: ``done``, ``interrupted``, ``disconnected`` or ``stopped`` (a write failed).
         error: the device or output error that ended the session, if any.
         neutral_share: share of the pairs near neutral grey (see :class:`SampleProgress`).
@@ -235,6 +238,7 @@ class SampleRun:
     stopped: str
     error: BalloonError | None = None
     neutral_share: float = 0.0
+    lost: int = 0
 
     @property
     def looks_neutral(self) -> bool:
@@ -311,18 +315,25 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     """
     script = render_script(profile, side, frames=frames, duration_s=duration_s)
     col = SIDES[side]
-    counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0, "neutral": 0}
+    counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0, "neutral": 0,
+              "last": -1, "torn_tail": False, "done": None}
     near = NEUTRAL_RADIUS * NEUTRAL_RADIUS
     failures: list[OutputError] = []
 
     def on_line(line: bytes) -> None:
         text = line.decode("utf-8", "replace").strip()
-        if not text or text.startswith(("BALLOON-SAMPLE", "BALLOON-DONE", "WARNING")):
+        if text.startswith("BALLOON-DONE "):
+            done = text[len("BALLOON-DONE "):].strip()
+            counts["done"] = int(done) if done.isascii() and done.isdigit() else None
+            return
+        if not text or text.startswith(("BALLOON-SAMPLE", "WARNING")):
             return
         frame = parse_frame_line(text)
-        if frame is None:
+        if frame is None or frame.frame <= counts["last"]:
             counts["garbled"] += 1
+            counts["torn_tail"] = True
         else:
+            counts["last"], counts["torn_tail"] = frame.frame, False
             try:
                 recorder.write_frame(frame, side, ROW, col)
             except OutputError as exc:   # the disk filled up: stop, keep the whole rows
@@ -355,9 +366,19 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
                           hint=f"free some disk space, then: mv {recorder.part} "
                                f"{recorder.path}") from None
     pairs = counts["frames"] * CELLS
+    # What the camera sent: exactly `frames` when its script ran to the end; else its final
+    # count (an unchecked line: only trusted when it is plausible), else its frame counter.
+    seen = counts["last"] + 1 + (1 if counts["torn_tail"] else 0)
+    if stopped == "done" and frames:
+        sent = frames
+    elif counts["done"] is not None and counts["done"] >= counts["last"] + 1:
+        sent = counts["done"]
+    else:
+        sent = seen
     run = SampleRun(path=path, frames=counts["frames"], rows=recorder.rows,
                     garbled=counts["garbled"], stopped=stopped, error=error,
-                    neutral_share=counts["neutral"] / pairs if pairs else 0.0)
+                    neutral_share=counts["neutral"] / pairs if pairs else 0.0,
+                    lost=max(0, sent - counts["frames"]))
     if stopped == "interrupted":
         raise Interrupted(run)
     return run

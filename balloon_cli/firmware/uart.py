@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 
 from balloon_cli import link
 from balloon_cli.errors import DeviceError, Interrupted
-from balloon_cli.firmware.monitor import parse_frame_line
+# SILENT_S: warn when the wire has been silent (or sent no valid frame) this long; the USB
+# monitor's constant (balloon_cli.firmware.monitor), re-exported here.
+from balloon_cli.firmware.monitor import SILENT_S, parse_frame_line
 
 FORMATS = ("binary", "line")
-#: Warn when the wire has been silent (or sent no valid frame) this long.
-SILENT_S = 3.0
 
 
 @dataclass(frozen=True)

@@ -115,6 +115,14 @@ def load_boxes(path: str | os.PathLike[str]) -> BoxTable:
         raise TruthError(f"cannot read boxes file {name}: {exc.strerror or exc}") from None
     text = raw.decode("utf-8", errors="replace")
     reader = csv.DictReader(text.splitlines())
+    try:
+        return _read_boxes(name, raw, reader)
+    except csv.Error as exc:   # e.g. a field longer than the csv module's limit
+        raise TruthError(f"{name}: line {reader.line_num}: not a readable CSV line ({exc})") \
+            from None
+
+
+def _read_boxes(name: str, raw: bytes, reader: csv.DictReader) -> BoxTable:
     cols = {c.strip().lower(): c for c in (reader.fieldnames or [])}
     key_col = cols.get("file") or cols.get("frame")
     missing = [c for c in ("label", "x", "y", "w", "h") if c not in cols]

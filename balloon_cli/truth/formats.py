@@ -289,13 +289,24 @@ _TRUE = {"1", "true", "yes", "y", "t"}
 _FALSE = {"0", "false", "no", "n", "f"}
 
 
+def _csv_lines(name: str, reader):
+    """The rows of a csv reader; a line the csv module cannot read is a TruthError."""
+    try:
+        yield from reader
+    except csv.Error as exc:
+        raise TruthError(f"{name}: line {reader.line_num}: not a readable CSV line ({exc})") \
+            from None
+
+
 def _read_csv(name: str, text: str) -> TruthTable:
-    reader = csv.reader(io.StringIO(text))
+    # newline="": lines end at \n, \r\n or \r alike (a CR-only file, or a CR in a line,
+    # is not an error of the csv module)
+    reader = csv.reader(io.StringIO(text, newline=""))
     header: list[str] | None = None
     rows: dict[int, tuple | None] = {}
     seen: dict[int, int] = {}
     col: dict[str, int] = {}
-    for cells in reader:
+    for cells in _csv_lines(name, reader):
         line = reader.line_num
         if not any(c.strip() for c in cells):
             continue

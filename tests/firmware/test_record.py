@@ -18,6 +18,7 @@ from balloon_cli.device.emulator.camera import Camera
 from balloon_cli.device.emulator.modules.image import _bmp
 from balloon_cli.errors import Interrupted
 from balloon_cli.firmware import record
+from balloon_cli.firmware.linecheck import line_crc
 from balloon_cli.firmware.record import (Frame, Recorder, RecordError, format_frame_line,
                                          parse_frame_line, rgb565_bmp, run_recording,
                                          times_path_for)
@@ -52,11 +53,21 @@ def leftovers(directory: Path) -> list[str]:
 def test_frame_line_round_trip():
     f = jpeg_frame()
     line = format_frame_line(f)
-    assert line.startswith(b"J,3,100,%d,%x," % (len(f.data), binascii.crc32(f.data)))
+    body = b"J,3,100,%d,%s" % (len(f.data), binascii.b2a_base64(f.data, newline=False))
+    assert line == body + b",%x" % binascii.crc32(body)   # the whole line's CRC-32, in hex
     assert parse_frame_line(line) == f
+    # a firmware without binascii.crc32: the F and S lines' CRC-16, in decimal
+    short = format_frame_line(f, 2, "crc16")
+    assert short == body + b",%d" % line_crc(body.decode())
+    assert parse_frame_line(short, 2, "crc16") == f and parse_frame_line(short) is None
     raw = Frame(frame=0, t_ms=0, raw=True, data=bytes(range(256)) * 3)
-    assert parse_frame_line(format_frame_line(raw, "sum32"), "sum32") == raw
-    assert parse_frame_line(format_frame_line(raw, "sum32"), "crc32") is None
+    assert parse_frame_line(format_frame_line(raw)) == raw
+    # format 1 (record.py of an older balloon): the data's CRC-32 or byte sum, before it
+    old = format_frame_line(f, 1)
+    assert old.startswith(b"J,3,100,%d,%x," % (len(f.data), binascii.crc32(f.data)))
+    assert parse_frame_line(old, 1) == f and parse_frame_line(old) is None
+    assert parse_frame_line(format_frame_line(raw, 1, "sum32"), 1, "sum32") == raw
+    assert parse_frame_line(format_frame_line(raw, 1, "sum32"), 1, "crc32") is None
 
 
 def _flip(line: bytes, at: int) -> bytes:
@@ -222,7 +233,7 @@ def test_raw_bmps_are_the_emulators_frames_and_eval_agrees(tmp_path: Path, monke
     shots = seen[-12:]
     bmps = sorted((tmp_path / "raw").glob("frame_*.bmp"))
     assert len(bmps) == 12
-    for (_, expected), path in zip(shots, bmps):
+    for (_, expected), path in zip(shots, bmps, strict=True):
         assert np.array_equal(bgr_to_rgb565(cv2.imread(str(path))), expected)
     # eval on the BMPs == eval on the source frames the camera looked at, in its order
     from balloon_cli.scoring.eval import evaluate
@@ -235,9 +246,11 @@ def test_raw_bmps_are_the_emulators_frames_and_eval_agrees(tmp_path: Path, monke
     evaluate(tmp_path / "raw", profile, csv_path=tmp_path / "a.csv")
     evaluate(order, profile, csv_path=tmp_path / "b.csv")
 
-    def rows(path):
+    def rows(path):  # the detector's values (det_*): the two inputs differ in size
         with open(path) as handle:
-            return [{k: v for k, v in r.items() if k != "file"} for r in csv.DictReader(handle)]
+            return [{k: v for k, v in r.items()
+                     if k in ("frame", "detected", "score", "tracking") or k.startswith("det_")}
+                    for r in csv.DictReader(handle)]
 
     a, b = rows(tmp_path / "a.csv"), rows(tmp_path / "b.csv")
     assert a == b and len(a) == 12 and any(r["detected"] == "1" for r in a)
