@@ -20,6 +20,7 @@ from balloon_cli.cli import profile as _profile  # noqa: E402,F401
 from balloon_cli.cli import record as _record  # noqa: E402,F401
 from balloon_cli.cli import synth as _synth  # noqa: E402,F401
 from balloon_cli.cli import tune as _tune  # noqa: E402,F401
+from balloon_cli.cli import view as _view  # noqa: E402,F401
 
 __all__ = ["app", "main"]
 

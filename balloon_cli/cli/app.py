@@ -19,7 +19,7 @@ from balloon_cli.errors import EXIT_ERROR, EXIT_INTERRUPTED, BalloonError
 
 
 #: ``balloon --help`` lists the commands in the order of the workflow, then the rest.
-WORKFLOW = ("gains", "sample", "fit", "flash", "eval", "monitor", "record", "tune", "sim",
+WORKFLOW = ("gains", "sample", "fit", "flash", "eval", "monitor", "view", "record", "tune", "sim",
             "synth", "ports", "emulate", "profile", "doctor")
 
 

@@ -99,7 +99,7 @@ def gains(
 
 @app.command()
 def sample(
-    side: Side = typer.Option(..., "--side", help="Where the balloon is held."),
+    side: Side = typer.Option(None, "--side", help="Where the balloon is held."),
     output: Path = typer.Option(None, "-o", "--output", help="CSV to write [default: "
                                                              "samples-SIDE.csv]."),
     profile: str = typer.Option(None, "--profile", help="Use this profile's frame size and "
@@ -115,11 +115,25 @@ def sample(
                                      help="Also write the seed's '(a, b), (a, b), (a, b),' "
                                           "text format beside the CSV (FILE.txt)."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    cells: str = typer.Option(None, "--cells", metavar="X,Y,W,H",
+                              help="Instead of --side: the sampling-grid cells inside this "
+                                   "rectangle (frame pixels), every frame [default -o: "
+                                   "samples-cells.csv]."),
 ) -> None:
     """Stream LAB A/B cell means from the live camera into a CSV (Ctrl-C stops and keeps all)."""
     from balloon_cli.errors import Interrupted, SampleError
     from balloon_cli.firmware.sample import SIDES, CsvRecorder, neutral_warning, run_sampling
 
+    if cells is not None:
+        if side is not None or legacy_text:
+            raise SampleError("--cells replaces --side (and --legacy-text)", hint="pick one")
+        from balloon_cli.cli.cells import sample_cells
+
+        return sample_cells(cells, output=output, profile=profile, port=port, frames=frames,
+                            duration=duration, append=append, force=force, as_json=as_json)
+    if side is None:
+        console.error("missing option '--side' (left, center or right; or --cells X,Y,W,H)")
+        raise typer.Exit(2)
     if side not in SIDES:
         raise SampleError(f"--side {side!r} is invalid", hint="use left, center or right")
     base = _load_or_default(profile)

@@ -103,3 +103,57 @@ def fit_png(ab: NDArray[np.floating], fit: GaussianFit, threshold: float, title:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return buf.getvalue()
+
+
+def model_scatter_png(groups, mean, covariance, threshold: float | None, title: str, *,
+                      size: tuple[float, float] = (4.2, 3.8)) -> bytes:
+    """Points in the A/B plane over a model's 1/2/3-sigma ellipses and its threshold contour
+    (the picture of :func:`fit_png` for live cells: `balloon view`).
+
+    Args:
+        groups: (label, (n, 2) array of (a, b), matplotlib colour, marker) to scatter, in
+            drawing order; empty arrays are skipped.
+        mean, covariance: the model's mean and the covariance it uses (covariance + epsilon*I);
+            None for no model (only the points are drawn).
+        threshold: the detector's confidence threshold T (its contour is drawn dashed).
+
+    Returns:
+        PNG bytes.
+    """
+    fig = new_figure(size)
+    ax = fig.add_subplot()
+    points = [np.asarray(ab, dtype=np.float64).reshape(-1, 2) for _, ab, _, _ in groups]
+    for (label, _, colour, marker), ab in zip(groups, points):
+        if ab.shape[0]:
+            ax.scatter(ab[:, 0], ab[:, 1], s=9, color=colour, marker=marker, alpha=0.6,
+                       linewidths=0.8, label=f"{label} ({ab.shape[0]})")
+    lo, hi = np.array([-40.0, -40.0]), np.array([40.0, 40.0])
+    if mean is not None and covariance is not None:
+        cov = np.asarray(covariance, dtype=np.float64)
+        for k in (1, 2, 3):
+            _ellipse(ax, mean, cov, k, color="black", linewidth=1.6 - 0.4 * k,
+                     label="1, 2, 3σ" if k == 1 else None)
+        if threshold is not None and 0 < threshold < 1:
+            _ellipse(ax, mean, cov, math.sqrt(threshold_m2(threshold)), color="tab:blue",
+                     linestyle="--", linewidth=1.2, label=f"confidence = T ({threshold:.3f})")
+        ax.plot([mean[0]], [mean[1]], "k+", markersize=9)
+        reach = 4.0 * ellipse_axes(cov)[0]
+        lo = np.minimum(lo, np.asarray(mean) - reach)
+        hi = np.maximum(hi, np.asarray(mean) + reach)
+    for ab in points:   # every point in view
+        if ab.shape[0]:
+            lo = np.minimum(lo, ab.min(axis=0) - 5.0)
+            hi = np.maximum(hi, ab.max(axis=0) + 5.0)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("A (green − / red +)", fontsize=8)
+    ax.set_ylabel("B (blue − / yellow +)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=6)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
