@@ -26,4 +26,19 @@ def line_crc(body: str) -> int:
     return crc16(body.encode("utf-8", "replace"))
 
 
-__all__ = ["crc16", "line_crc"]
+#: The checks a camera script may announce in its header (``'check'``): ``crc32``, the
+#: firmware's ``binascii.crc32`` in hex (C code: cheap even on a 13 kB record line, and at
+#: 1 % byte errors a CRC-16 lets about one damaged line in 65,536 through: a few per
+#: 100,000 lines), or ``crc16`` in decimal, the fallback of a firmware without crc32.
+CHECKS = ("crc32", "crc16")
+
+
+def check_field(body: bytes, kind: str = "crc16") -> bytes:
+    """The ``<check>`` field, as the camera writes it, of a line whose bytes before
+    ``,<check>`` are `body` (`kind` one of :data:`CHECKS`)."""
+    if kind == "crc32":
+        return b"%x" % (binascii.crc32(body) & 0xFFFFFFFF)
+    return b"%d" % crc16(body)
+
+
+__all__ = ["CHECKS", "check_field", "crc16", "line_crc"]

@@ -62,7 +62,7 @@ from numpy.typing import NDArray
 from balloon_cli.device.session import StopStream, stream_script
 from balloon_cli.errors import BalloonError, Interrupted, OutputError, VideoError
 from balloon_cli.firmware import templates
-from balloon_cli.firmware.linecheck import crc16
+from balloon_cli.firmware.linecheck import check_field
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
 
@@ -123,9 +123,7 @@ def checksum(data: bytes, kind: str = "crc32") -> int:
 
 def line_check(body: bytes, check: str = "crc32") -> bytes:
     """Format 2's ``<check>`` of a line whose bytes before ``,<check>`` are `body`."""
-    if check == "crc16":
-        return b"%d" % crc16(body)
-    return b"%x" % (binascii.crc32(body) & 0xFFFFFFFF)
+    return check_field(body, check)
 
 
 def format_frame_line(frame: Frame, line_format: int = LINE_FORMAT,

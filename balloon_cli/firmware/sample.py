@@ -16,7 +16,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from balloon_cli.firmware.linecheck import line_crc
+from balloon_cli.firmware.linecheck import CHECKS, check_field
+from balloon_cli.firmware.monitor import parse_header
 from balloon_cli.colour.samples import CSV_COLUMNS
 from balloon_cli.device.session import StopStream, stream_script
 from balloon_cli.errors import BalloonError, Interrupted, OutputError, SampleError
@@ -39,19 +40,22 @@ class SampleFrame:
     ab: tuple[tuple[int, int], ...]
 
 
-def parse_frame_line(line: str) -> SampleFrame | None:
+def parse_frame_line(line: str, check: str = "crc16") -> SampleFrame | None:
     """Parse ``S,<frame>,<ms>,<a0>,<b0>,...,<a8>,<b8>,<check>``; None if garbled (the check
-    is the CRC-16 of the text before it, :mod:`balloon_cli.firmware.linecheck`)."""
+    is a CRC of the text before it, `check` as the header says: ``crc32`` in hex or
+    ``crc16`` in decimal, :mod:`balloon_cli.firmware.linecheck`)."""
     text = line.strip()
     parts = text.split(",")
     if len(parts) != 3 + 2 * CELLS + 1 or parts[0] != "S":
         return None
+    body = text.rpartition(",")[0]
+    if check_field(body.encode("utf-8", "replace"), check).decode() != parts[-1]:
+        return None
     try:
-        values = [int(p) for p in parts[1:]]
+        numbers = [int(p) for p in parts[1:-1]]
     except ValueError:
         return None
-    *numbers, check = values
-    if line_crc(text.rpartition(",")[0]) != check or numbers[0] < 0 or numbers[1] < 0:
+    if numbers[0] < 0 or numbers[1] < 0:
         return None
     if not all(-128 <= v <= 127 for v in numbers[2:]):
         return None
@@ -316,7 +320,9 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     script = render_script(profile, side, frames=frames, duration_s=duration_s)
     col = SIDES[side]
     counts = {"frames": 0, "garbled": 0, "sum_a": 0, "sum_b": 0, "ms": 0, "neutral": 0,
-              "last": -1, "torn_tail": False, "done": None}
+              "last": -1, "torn_tail": False, "done": None,
+              # until a header says otherwise (or when it was garbled): the firmware's crc32
+              "check": "crc32"}
     near = NEUTRAL_RADIUS * NEUTRAL_RADIUS
     failures: list[OutputError] = []
 
@@ -326,9 +332,14 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
             done = text[len("BALLOON-DONE "):].strip()
             counts["done"] = int(done) if done.isascii() and done.isdigit() else None
             return
-        if not text or text.startswith(("BALLOON-SAMPLE", "WARNING")):
+        if text.startswith("BALLOON-SAMPLE"):
+            header = parse_header(text, "BALLOON-SAMPLE")
+            if header is not None and header.get("check") in CHECKS:
+                counts["check"] = header["check"]
             return
-        frame = parse_frame_line(text)
+        if not text or text.startswith("WARNING"):
+            return
+        frame = parse_frame_line(text, counts["check"])
         if frame is None or frame.frame <= counts["last"]:
             counts["garbled"] += 1
             counts["torn_tail"] = True

@@ -7,6 +7,7 @@ import pytest
 from balloon_cli.colour.samples import read_samples
 from balloon_cli.errors import SampleError
 from balloon_cli.firmware.linecheck import crc16, line_crc
+from balloon_cli import profile as P
 from balloon_cli.firmware.sample import SIDES, CsvRecorder, SampleFrame, parse_frame_line
 
 
@@ -162,3 +163,20 @@ def test_a_full_disk_keeps_the_complete_rows_and_ends_in_one_line(cli, tmp_path,
     text = out.read_text()
     assert text.endswith("\n") and len(text.splitlines()) == 1 + 45
     assert read_samples(out).n == 45 and not (tmp_path / "s.csv.part").exists()
+
+
+def test_the_camera_checks_its_lines_with_crc32_when_it_has_it():
+    """sample.py uses the firmware's binascii.crc32 (hex) and says so in its header; the
+    CRC-16 (decimal) is the fallback of a firmware without it."""
+    import binascii
+
+    from balloon_cli.firmware.sample import render_script
+
+    body = "S,3,120," + ",".join(["-20,15"] * 9)
+    line32 = f"{body},{binascii.crc32(body.encode()) & 0xFFFFFFFF:x}"
+    line16 = f"{body},{line_crc(body)}"
+    assert parse_frame_line(line32, "crc32").frame == 3 and parse_frame_line(line32) is None
+    assert parse_frame_line(line16).frame == 3 and parse_frame_line(line16, "crc32") is None
+    script = render_script(P.Profile.new("x"), "center", frames=1)
+    assert '"check": "crc16" if _crc32 is None else "crc32"' in script
+

@@ -86,7 +86,8 @@ def test_twenty_thousand_frames_over_a_faulty_link(tmp_path: Path, monkeypatch):
     stream = max((bytes(b) for f, b in written.values() if f.seed == seed and f.active), key=len)
 
     # what the camera sent: FRAMES lines, each the host's (a, b) of the next video frame
-    truth = {f.frame: f for f in map(parse_frame_line, stream.decode("latin-1").split("\n"))
+    truth = {f.frame: f for f in (parse_frame_line(x, "crc32")   # the camera's binascii.crc32
+                                  for x in stream.decode("latin-1").split("\n"))
              if f is not None}
     assert sorted(truth) == list(range(FRAMES))
     first = host_ab.index(truth[0].ab[0])
@@ -139,7 +140,7 @@ def test_lost_frames_are_counted_by_the_cameras_frame_numbers(tmp_path: Path, mo
     }
     for name, (lines, stopped, frames, want) in cases.items():
         def fake_stream(transport, script, on_line, keep_output=True):
-            for text in [b"BALLOON-SAMPLE {}"] + lines:
+            for text in [b"BALLOON-SAMPLE {'check': 'crc16'}"] + lines:
                 on_line(text)
             return stopped, None
 
