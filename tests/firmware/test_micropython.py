@@ -111,8 +111,9 @@ def test_the_sampler_runs_under_micropython_and_its_lines_parse(scene_frames, si
     lines = res.output.splitlines()
     header = next(x for x in lines if x.startswith("BALLOON-SAMPLE "))
     assert ast.literal_eval(header.split(" ", 1)[1]) == {
-        "width": w, "height": h, "cell": [cw, ch], "row": ROW, "col": SIDES[side]}
-    samples = [parse_frame_line(x) for x in lines if x.startswith("S,")]
+        "width": w, "height": h, "cell": [cw, ch], "row": ROW, "col": SIDES[side],
+        "check": "crc32"}   # MicroPython's binascii.crc32, as on OpenMV
+    samples = [parse_frame_line(x, "crc32") for x in lines if x.startswith("S,")]
     assert len(samples) == 10 and all(s is not None for s in samples)
     assert [s.frame for s in samples] == list(range(10))
     import json
