@@ -1,6 +1,15 @@
 """Benchmark `balloon eval`: decode-only fps vs eval fps on a synthetic 320x240 clip, and
 peak RSS for a short and a 10x longer clip (each in its own subprocess).
 
+Targets (eval frames/s over decode-only frames/s, medians of alternated whole runs), each
+printed as met / MISSED / skipped:
+
+- the still clip (the best case: a still camera's cells repeat): >= STILL_TARGET;
+- the same clip with new noise in every frame (a moving camera): >= MOVING_TARGET;
+- the real Nicla frames looped (resized to HQVGA): >= REAL_TARGET (skipped without
+  ../shared/data);
+- memory stays flat: peak RSS for 10x the frames grows by <= RSS_GROWTH_MIB.
+
 Run: .venv/bin/python benchmarks/bench_eval.py [--frames N]
 """
 
@@ -16,7 +25,21 @@ import tempfile
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a plain script (and as the --child subprocess)
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks import MET, MISSED, verdict  # noqa: E402
+
 SIZE_WH = (320, 240)
+# What the code meets on the idle 2-core machine, measured five times each: still 0.67-0.83
+# (README's claim: >= 0.6), moving 0.84-1.13, real 0.38-0.50, RSS growth +0.0 MiB. Another
+# process on the machine takes eval's second core and the ratios drop (0.44, 0.18): the
+# runner prints when that happened (benchmarks/__main__.py).
+STILL_TARGET = 0.6
+MOVING_TARGET = 0.7
+REAL_TARGET = 0.35
+RSS_GROWTH_MIB = 4.0
 
 
 def make_clip(path: Path, frames: int, moving: bool = False) -> Path:
@@ -136,7 +159,7 @@ def peak_rss(path: Path) -> dict:
     return json.loads(out.strip().splitlines()[-1])
 
 
-def main(argv: list[str] | None = None) -> bool:
+def main(argv: list[str] | None = None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=200, help="frames in the short clip")
     ap.add_argument("--rounds", type=int, default=7,
@@ -145,7 +168,8 @@ def main(argv: list[str] | None = None) -> bool:
     args = ap.parse_args([] if argv is None and __name__ != "__main__" else argv)
     if args.child:
         _child(args.child)
-        return True
+        return MET
+    checks: dict[str, bool | None] = {}
     with tempfile.TemporaryDirectory() as tmp:
         short = make_clip(Path(tmp) / "short.mp4", args.frames)
         long = make_clip(Path(tmp) / "long.mp4", args.frames * 10)
@@ -163,30 +187,43 @@ def main(argv: list[str] | None = None) -> bool:
         print(f"balloon eval: {ev:8.1f} frames/s  (median of {len(evs)}; "
               f"{min(evs):.0f}..{max(evs):.0f})")
         ratio = ev / dec
-        print(f"ratio       : {ratio:8.3f}  (target >= 0.6; whole runs, opening included)")
+        checks["still"] = ratio >= STILL_TARGET
+        print(f"ratio       : {ratio:8.3f}  (target >= {STILL_TARGET}; whole runs, opening "
+              f"included): {verdict(checks['still'])}")
         ldec, lev = statistics.median(loops["decode"]), statistics.median(loops["eval"])
         print(f"frame loops only (after opening and set-up): decode {ldec:.0f}, eval "
               f"{lev:.0f} frames/s, ratio {lev / ldec:.3f}")
         moving = make_clip(Path(tmp) / "moving.mp4", args.frames, moving=True)
         mdecs, mevs, _ = alternated(moving, args.rounds // 2)
         mdec, mev = statistics.median(mdecs), statistics.median(mevs)
+        checks["moving"] = mev / mdec >= MOVING_TARGET
         print(f"moving-camera clip (no pixel repeats): decode {mdec:.0f}, eval {mev:.0f} "
-              f"frames/s, ratio {mev / mdec:.3f}")
+              f"frames/s, ratio {mev / mdec:.3f} (target >= {MOVING_TARGET}): "
+              f"{verdict(checks['moving'])}")
         real = make_real_clip(Path(tmp) / "real.mp4")
-        if real is not None:
+        if real is None:
+            checks["real"] = None
+            print(f"real Nicla frames: {verdict(None)} ({REAL_FRAMES} is not beside this "
+                  f"checkout)")
+        else:
             from balloon_cli import profile as profiles
 
             green = profiles.load(Path(__file__).resolve().parents[1] / "profiles" / "green.toml")
             rdecs, revs, _ = alternated(real, args.rounds // 2, green)
             rdec, rev = statistics.median(rdecs), statistics.median(revs)
+            checks["real"] = rev / rdec >= REAL_TARGET
             print(f"real Nicla frames (../shared/data, 320x240 -> HQVGA green.toml): decode "
-                  f"{rdec:.0f}, eval {rev:.0f} frames/s, ratio {rev / rdec:.3f}")
+                  f"{rdec:.0f}, eval {rev:.0f} frames/s, ratio {rev / rdec:.3f} (target >= "
+                  f"{REAL_TARGET}): {verdict(checks['real'])}")
         a, b = peak_rss(short), peak_rss(long)
+        growth = b["maxrss_mib"] - a["maxrss_mib"]
+        checks["memory"] = growth <= RSS_GROWTH_MIB
         print(f"peak RSS    : {a['maxrss_mib']:.1f} MiB for {a['frames']} frames, "
               f"{b['maxrss_mib']:.1f} MiB for {b['frames']} frames "
-              f"(growth {b['maxrss_mib'] - a['maxrss_mib']:+.1f} MiB)")
-    return ratio >= 0.6
+              f"(growth {growth:+.1f} MiB; target <= {RSS_GROWTH_MIB:g}): "
+              f"{verdict(checks['memory'])}")
+    return MISSED if False in checks.values() else MET
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main() else 1)
+    sys.exit(1 if main() is MISSED else 0)

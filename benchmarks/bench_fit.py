@@ -34,7 +34,7 @@ def main() -> bool:
     ok = end_to_end < TARGET_S
     print(f"fit_gaussian, {N:,} samples in memory: {fit_only * 1000:8.1f} ms")
     print(f"fit_files (read CSV + fit + write), {N:,}: {end_to_end * 1000:8.1f} ms  "
-          f"target < {TARGET_S:.0f} s: {'ok' if ok else 'MISSED'}")
+          f"target < {TARGET_S:.0f} s: {'met' if ok else 'MISSED'}")
     print(f"fit_files --robust, {N:,}: {robust * 1000:8.1f} ms")
     return ok
 

@@ -21,6 +21,7 @@ if str(ROOT) not in sys.path:  # run as a plain script
 import cv2  # noqa: E402
 
 from balloon_cli import profile as P  # noqa: E402
+from benchmarks import REPORT  # noqa: E402
 from balloon_cli.pipeline import Detector  # noqa: E402
 from balloon_cli.scoring.eval import legacy_profile  # noqa: E402
 from balloon_cli.synth import Renderer, get_scene  # noqa: E402
@@ -47,7 +48,7 @@ def differences(profile, frames) -> dict[str, int]:
     return counts
 
 
-def main() -> bool:
+def main():
     seed = P.load_named("green-samples")
     runs = []
     if FRAMES.is_dir():
@@ -71,8 +72,10 @@ def main() -> bool:
               f"{c['position']} |")
     print(f"   all: {total['frames']} frames; chosen blob differs in {total['blob']}, lock "
           f"state in {total['lock']}, position (0.01 px) in {total['position']}")
-    return True
+    if not FRAMES.is_dir():
+        print(f"   real-frame rows: skipped ({FRAMES} is not beside this checkout)")
+    return REPORT
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main() else 1)
+    main()

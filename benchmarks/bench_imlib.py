@@ -103,8 +103,8 @@ def _reference_find_blobs() -> Callable[..., Any] | None:
     return module.find_blobs
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Print milliseconds per call for each stage."""
+def main(argv: list[str] | None = None) -> str:
+    """Print milliseconds per call for each stage (no target: returns "report")."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=100, help="timed calls per entry (>= 50 recommended)")
     args, _ = parser.parse_known_args(argv)  # tolerate `python -m benchmarks imlib`
@@ -143,6 +143,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{'stage':<{width}}  {'median':>9}  {'min':>9}   ({rep} repeats)")
     for name, (med, best) in rows:
         print(f"{name:<{width}}  {med:6.3f} ms  {best:6.3f} ms")
+    return "report"  # benchmarks.REPORT (this file also runs as a plain script)
 
 
 if __name__ == "__main__":

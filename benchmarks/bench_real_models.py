@@ -19,7 +19,7 @@ The other per-frame work (mask, morphology, find_blobs, Kalman) is the seed's, s
 costs at most the larger of the two ratios. Target: <= 1.5x.
 
 Run: ``.venv/bin/python benchmarks/bench_real_models.py [green|purple]`` (or ``python -m
-benchmarks real``). Skipped (returns True) without ../shared/data.
+benchmarks real``). Skipped (returns SKIPPED, not a pass) without ../shared/data.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ if str(ROOT) not in sys.path:  # run as a plain script
     sys.path.insert(0, str(ROOT))
 
 from balloon_cli import profile as P  # noqa: E402
+from benchmarks import MET, MISSED, SKIPPED  # noqa: E402
 from balloon_cli.colour.fit import profile_from_frames  # noqa: E402
 from balloon_cli.colour.mixture import op_counts  # noqa: E402
 from balloon_cli.pipeline import detector as detector_module  # noqa: E402
@@ -160,10 +161,11 @@ def markdown(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def main(labels: tuple[str, ...] = ("green", "purple")) -> bool:
+def main(labels: tuple[str, ...] = ("green", "purple")):
     if not FRAMES.is_dir():
-        print(f"   skipped: {SHARED} (real Nicla frames) is not beside this checkout")
-        return True
+        print(f"   skipped: {SHARED} (real Nicla frames) is not beside this checkout: no "
+              f"target checked")
+        return SKIPPED
     ok = True
     for label in labels:
         start = time.perf_counter()
@@ -176,8 +178,8 @@ def main(labels: tuple[str, ...] = ("green", "purple")) -> bool:
         print(f"   shipped {label}: camera cost <= {cost:.2f}x the seed's per frame (target "
               f"<= {TARGET_RATIO}x: {'met' if cost <= TARGET_RATIO else 'MISSED'}); "
               f"{time.perf_counter() - start:.1f} s\n")
-    return ok
+    return MET if ok else MISSED
 
 
 if __name__ == "__main__":
-    sys.exit(0 if main(tuple(sys.argv[1:]) or ("green", "purple")) else 1)
+    sys.exit(1 if main(tuple(sys.argv[1:]) or ("green", "purple")) is MISSED else 0)

@@ -110,11 +110,14 @@ def test_unplug_keeps_what_arrived(cli):
 def test_garbled_lines_are_counted_and_skipped(cli):
     r = cli("sample", "--side", "center", "--port", "emu://nicla?corrupt=0.0005&seed=3",
             "--frames", "200", "--json")
-    assert r.exit_code in (0, 1), r.stderr  # a corrupted protocol byte may end the session
+    # the faults are seeded and the camera's time is virtual, so this run is the same every
+    # time: seed 3 garbles a few frame lines and no protocol byte (another seed may end the
+    # session; that path is test_unplug_keeps_what_arrived's)
+    assert r.exit_code == 0, r.stderr
     assert r.exception is None
-    if r.exit_code == 0:
-        data = json.loads(r.stdout)
-        assert data["garbled"] > 0 and data["rows"] == 9 * data["frames"]
+    data = json.loads(r.stdout)
+    assert data["garbled"] > 0 and data["rows"] == 9 * data["frames"]
+    assert 0 < data["frames"] < 200
     s = read_samples("samples-center.csv")
     assert s.lines_skipped == 0 and s.n % 9 == 0
 

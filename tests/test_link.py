@@ -131,7 +131,8 @@ def test_packet_from_track_is_what_the_camera_sends():
         packet_from_track(0, False, None, None, None, (0, 0, 2.5, 1), 0, 0)
     with pytest.raises(ValueError, match="frame = 1.0 must be an integer"):
         packet_from_track(1.0, False, None, None, None, None, 0, 0)
-    np = pytest.importorskip("numpy")
+    import numpy as np  # a base dependency
+
     assert packet_from_track(np.int64(3), True, np.float32(1.5), np.float64(2.0), 1.0,
                              tuple(np.array([1, 2, 3, 4])), np.uint8(2), np.int32(9)) == \
         packet_from_track(3, True, 1.5, 2.0, 1.0, (1, 2, 3, 4), 2, 9)

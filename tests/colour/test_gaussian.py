@@ -101,6 +101,31 @@ def test_robust_drops_outliers_and_recovers_the_model():
     assert np.abs(plain.covariance - [[34, -32], [-32, 55]]).max() > 100  # what robust fixes
 
 
+def _whitened(cov, reference):
+    """``cov`` in the frame where ``reference`` is the identity (1 on the diagonal: equal)."""
+    w = np.linalg.inv(np.linalg.cholesky(reference))
+    return w @ cov @ w.T
+
+
+def test_robust_fit_corrects_the_covariance_for_the_truncation():
+    """Trimming at the 99.9 % contour shrinks a Gaussian's covariance by F4(c)/F2(c) ~ 0.993;
+    the robust fit divides that back out. On clean data from a known Gaussian, compared with
+    the untrimmed sample covariance of the same draw (so sampling noise cancels), the
+    corrected covariance agrees to 0.2 % and the trimmed sample's own is 0.7 % small."""
+    truth = np.array([[34.0, -32.0], [-32.0, 55.0]])
+    ab = np.random.default_rng(2).multivariate_normal([-23.0, 15.0], truth, size=500_000)
+    fit = fit_gaussian(ab, 0.0, robust=True)
+    untrimmed = np.cov(ab.T)
+    uncorrected = np.cov(ab[fit.kept].T)
+    c = 2 * math.log(1000)  # the chi-square(2) 99.9 % quantile: 1 - exp(-c / 2) = 0.999
+    shrink = (1 - math.exp(-c / 2) * (1 + c / 2)) / (1 - math.exp(-c / 2))  # F4(c) / F2(c)
+    assert abs(fit.n_dropped - 500) < 100  # 0.1 % of the draw lies outside the contour
+    np.testing.assert_allclose(_whitened(fit.covariance, truth), np.eye(2), atol=0.01)
+    np.testing.assert_allclose(_whitened(fit.covariance, untrimmed), np.eye(2), atol=0.002)
+    low = _whitened(uncorrected, untrimmed)
+    assert np.trace(low) / 2 == pytest.approx(shrink, abs=0.002) and shrink < 0.994
+
+
 def test_robust_on_clean_data_keeps_almost_everything():
     ab = np.random.default_rng(2).normal(size=(10000, 2))
     robust = fit_gaussian(ab, 0.0, robust=True)

@@ -143,17 +143,20 @@ def test_csi_object_api(transport):
     assert b"WARNING: Auto Gain" in transport.exec("c.auto_gain(False)")
 
 
-def test_time_is_virtual_and_deterministic(transport):
-    start = time.monotonic()
+def test_time_is_virtual_and_deterministic(transport, monkeypatch):
+    slept = []  # wall-time sleeps anywhere in this process (the emulator runs in it)
+    real_sleep = time.sleep
+    monkeypatch.setattr(time, "sleep", lambda s: (slept.append(s), real_sleep(s))[1])
     value = transport.eval("(lambda t, a: (t.sleep_ms(60_000), t.ticks_diff(t.ticks_ms(), a))[1])"
                            "(__import__('time'), __import__('time').ticks_ms())")
     assert value == 60_000
-    assert time.monotonic() - start < 2.0
+    assert transport.port.emulator.hardware.clock.ms >= 60_000
+    assert not [s for s in slept if s >= 1.0]  # the minute passed in virtual time only
     assert transport.eval("__import__('time').ticks_add(2**30 - 1, 2)") == 1
-    fps = transport.eval("(lambda s, t: (s.reset(), s.set_pixformat(s.RGB565), s.set_framesize(s.QQVGA),"
-                         " [c.tick() or s.snapshot() for c in [t.clock()] for _ in range(3)], 0)[4])"
-                         "(__import__('sensor'), __import__('time'))")
-    assert fps == 0
+    fps = transport.eval("(lambda s, c: (s.reset(), s.set_pixformat(s.RGB565), s.set_framesize(s.QQVGA),"
+                         " [c.tick() or s.snapshot() for _ in range(3)], c.fps())[4])"
+                         "(__import__('sensor'), __import__('time').clock())")
+    assert fps == pytest.approx(30.0)  # the default virtual frame rate, one frame per tick
 
 
 def test_clock_fps_measures_virtual_frame_rate():

@@ -6,11 +6,10 @@ import hashlib
 import subprocess
 import sys
 
+import mpremote as _mpremote  # noqa: F401  (the test extra pins it: broken = fail, not skip)
 import pytest
 
-pytest.importorskip("mpremote")
-
-from balloon_cli.device.emulator import serve_pty  # noqa: E402
+from balloon_cli.device.emulator import serve_pty
 
 
 def mpremote(path: str, *args: str) -> subprocess.CompletedProcess:

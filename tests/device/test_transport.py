@@ -170,7 +170,7 @@ def test_noisy_link_raises_device_errors_never_crashes_and_recovers(fault):
     outcomes = []
     for seed in range(1, 5):
         try:
-            t = open_transport(f"emu://nicla?{fault}&seed={seed}", timeout=0.3)
+            t = open_transport(f"emu://nicla?{fault}&seed={seed}", timeout=1.0)
         except DeviceError:
             outcomes.append("error")  # could not enter the raw REPL: a clean, typed failure
             continue

@@ -11,7 +11,7 @@ import pytest
 
 from balloon_cli import profile as profiles
 from balloon_cli.device import DeviceError, open_transport
-from balloon_cli.device.emulator import registry
+from balloon_cli.device.emulator import registry, shutdown_all
 from balloon_cli.device.emulator.fs import DEFAULT_MAIN_PY
 from balloon_cli.firmware.flash import BACKUP, MAIN, NEW, FlashError, deploy_repl, flash, restore
 from balloon_cli.firmware.mainpy import render_main
@@ -104,26 +104,74 @@ def test_link_cut_during_the_upload_leaves_main_py_untouched():
     assert not fs_of(uid).exists(BACKUP)
 
 
-@pytest.mark.parametrize("rate, seed", [(0.002, 0), (0.002, 1), (0.0003, 0), (0.0003, 1)])
-def test_noisy_link_never_leaves_a_broken_main_py(rate, seed, disc_mp4):
-    """Bit flips on the way back: whatever step fails, main.py is the old or the new file
-    (never a mix), and an error before the swap says that nothing changed."""
-    url, uid = new_board(disc_mp4, corrupt=rate, seed=seed)
+@pytest.fixture(scope="module")
+def step_bytes(disc_mp4) -> dict[str, int]:
+    """Bytes the host has read from the camera when each step of a clean deploy starts
+    (``open``: the raw REPL handshake), counted from the link's first byte as
+    ``disconnect_after`` counts them. Measured, so the cuts below follow main.py's size."""
+    url, _ = new_board(disc_mp4)
+    at: dict[str, int] = {}
+    with open_transport(url, timeout=5.0, enter_raw=False) as transport:
+        read, count = transport.port.read, [0]
+
+        def counted(*args, **kwargs):
+            data = read(*args, **kwargs)
+            count[0] += len(data)
+            return data
+
+        transport.port.read = counted
+        at["open"] = count[0]
+        transport.enter_raw_repl()
+        deploy_repl(transport, render_main(green()).encode(), wait_timeout=10.0,
+                    on_step=lambda step: at.setdefault(step, count[0]))
+    shutdown_all()
+    assert list(at) == ["open", "compare", "upload", "swap", "reset", "wait"]
+    assert at["open"] < at["compare"] < at["upload"] < at["swap"] < at["reset"] < at["wait"]
+    return at
+
+
+OLD, NEW_FILE = "old", "new"
+
+
+@pytest.mark.parametrize("where, cut, message, held", [
+    # the raw REPL handshake: deploy_repl never starts
+    ("open", lambda b: b["compare"] // 2, None, OLD),
+    ("compare", lambda b: (b["compare"] + b["upload"]) // 2,
+     "could not read the camera's main.py: lost the connection", OLD),
+    ("upload", lambda b: (b["upload"] + b["swap"]) // 2,
+     "uploading main.py failed: lost the connection", OLD),
+    # the swap's reply is R\x01 + window (4 bytes), \x01 per window, \x04 (code received), then
+    # its output "1\r\n" (printed after the move), \x04\x04>. A cut 2 bytes in stops the code
+    # being sent; 4 bytes before the end, the move was done and only its answer is lost.
+    # (The counts can differ by a byte between runs, in the raw REPL handshake.)
+    ("swap, before the move", lambda b: b["swap"] + 2,
+     f"moving {NEW} into place as {MAIN} failed: lost the connection", OLD),
+    ("swap, after the move", lambda b: b["reset"] - 4,
+     f"moving {NEW} into place as {MAIN} failed: lost the connection", NEW_FILE),
+    # cut inside machine.reset()'s raw-paste handshake: the camera never restarts, no frames
+    ("reset", lambda b: b["reset"] + 2, "main.py is in place, but ", NEW_FILE),
+], ids=["open", "compare", "upload", "swap-before-move", "swap-after-move", "reset"])
+def test_a_link_cut_in_each_step_fails_that_step_and_keeps_main_py_whole(
+        where, cut, message, held, step_bytes, disc_mp4):
+    """The link cut inside each step in turn: the error names that step, and main.py is
+    the old or the new file (never a mix); an error before the swap says nothing changed."""
+    url, uid = new_board(disc_mp4, disconnect_after=cut(step_bytes))
     new = render_main(green()).encode()
-    try:
-        with open_transport(url, timeout=1.0) as transport:
-            deploy_repl(transport, new, wait_timeout=3.0)
-    except FlashError as exc:
-        held = fs_of(uid).read_bytes(MAIN)
-        assert held in (DEFAULT_MAIN_PY.encode(), new)
-        if str(exc).startswith(("uploading", "could not read")):
-            assert held == DEFAULT_MAIN_PY.encode() and "not changed" in str(exc)
-        elif str(exc).startswith("main.py is in place"):
-            assert held == new
-    except DeviceError:  # the raw REPL could not even be entered: nothing was sent
-        assert fs_of(uid).read_bytes(MAIN) == DEFAULT_MAIN_PY.encode()
+    progress: list[int] = []
+    with pytest.raises(DeviceError) as info:
+        with open_transport(url, timeout=5.0) as transport:  # the cut fails at once
+            deploy_repl(transport, new, wait_timeout=3.0,  # expires only in the reset case
+                        progress=lambda done, total: progress.append(done))
+    text = str(info.value)
+    if message is None:
+        assert not isinstance(info.value, FlashError) and progress == [], text
     else:
-        assert fs_of(uid).read_bytes(MAIN) == new
+        assert isinstance(info.value, FlashError) and text.startswith(message), text
+    if where in ("compare", "upload"):
+        assert "was not changed" in text or "nothing was changed" in text, text
+    if where == "upload":
+        assert 0 < progress[-1] < len(new), progress  # it failed in the middle of the file
+    assert fs_of(uid).read_bytes(MAIN) == {OLD: DEFAULT_MAIN_PY.encode(), NEW_FILE: new}[held]
 
 
 def test_a_main_py_that_crashes_later_is_reported_with_the_restore_step():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import time
 
 import pytest
 
@@ -116,11 +115,11 @@ def test_rendering_fails_clearly_without_a_colour_model():
         render_main(profiles.Profile.new("empty"))
 
 
-def test_render_and_validate_is_fast():
-    render_main(green())  # warm: mpy-cross and the templates are loaded once
-    t0 = time.perf_counter()
-    render_main(green())
-    assert time.perf_counter() - t0 < 2.0
+def test_render_again_gives_the_same_main_py():
+    # (its speed, warm and cold, is benchmarks/bench_flash.py's: a wall-clock bound here
+    # would fail on a busy machine)
+    first = render_main(green())  # cold: mpy-cross and the templates are loaded once
+    assert render_main(green()) == first
 
 
 def test_invalid_micropython_is_reported(monkeypatch):

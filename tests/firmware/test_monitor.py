@@ -121,8 +121,10 @@ def test_monitor_reads_frames_without_stopping_main_py(tmp_path, disc_mp4, refer
     assert result.stopped == "frames" and result.stats.frames == 30 and result.stats.garbled == 0
     assert all(f == reference[f.n] for f in frames)
     assert result.stats.fps == pytest.approx(10.0)
-    if result.stats.header is not None:  # printed before the port was opened, or not
-        assert result.stats.header["profile"] == "green"
+    # main.py prints its header after the sensor's set-up, well after the port is attached
+    # (the port appears when main.py starts; the header comes ~25 ms later here)
+    assert result.stats.header is not None
+    assert result.stats.header["profile"] == "green"
 
 
 @pytest.mark.parametrize("faults", [{"garbage": 0.003, "corrupt": 0.001, "seed": 5},

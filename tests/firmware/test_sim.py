@@ -135,9 +135,12 @@ def test_cli_sim_errors(cli, tmp_path: Path, disc_mp4):
 
 
 def test_sim_speed_is_reported(disc_mp4):
+    # what the speed is, is benchmarks/bench_flash.py's (a wall-clock bound here would fail
+    # on a busy machine); here, that it is reported and consistent
     result = sim(None, disc_mp4, profile="green", frames=60, fps=10)
-    assert result.fps > 5 and result.camera_ms == pytest.approx(6100.0)
-    assert np.isfinite(result.seconds)
+    assert result.snapshots == 60 and result.camera_ms == pytest.approx(6100.0)
+    assert np.isfinite(result.seconds) and result.seconds > 0
+    assert result.fps == pytest.approx(result.snapshots / result.seconds)
 
 
 def test_each_printed_line_says_which_frame_the_script_was_looking_at(cli, tmp_path, disc_mp4):

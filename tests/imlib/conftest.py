@@ -7,6 +7,7 @@ Every fixture that needs the vectors skips the test cleanly when the directory
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,10 @@ def lab_nicla_vectors() -> dict[str, np.ndarray]:
 @pytest.fixture(scope="session")
 def lab_lut_vectors() -> dict[str, np.ndarray]:
     """``lab_lut.npz`` arrays (hidden set only; skips when absent)."""
+    if VECTORS_DIR.is_dir() and not (VECTORS_DIR / "lab_lut.npz").is_file():
+        pytest.skip("lab_lut.npz (the OpenMV Cam LUT table) ships only with the hidden vector "
+                    "set, not the public one here; test_lut_table_follows_the_documented_formula "
+                    "checks the LUT variant without it")
     return _load_npz("lab_lut.npz")
 
 
@@ -75,3 +80,29 @@ def blob_cases() -> list[dict[str, Any]]:
             mask[y, x : x + length] = value
         case["mask"] = mask
     return cases
+
+
+@pytest.fixture(scope="session")
+def vector_counts(vectors_dir: Path):
+    """``vector_counts("stats.npz")``: the numbers in that file's row of the vectors' own
+    README table (e.g. ``[404, 182395]``: cases, pixels), to pin how many cases a test ran."""
+    readme = (vectors_dir / "README.md").read_text(encoding="utf-8")
+
+    def counts(name: str) -> list[int]:
+        row = re.search(rf"^\| `{re.escape(name)}` \|[^\n]*\| ([^|\n]*) \|$", readme, re.M)
+        assert row, f"the vectors README has no row for {name}"
+        return [int(n.replace(",", "")) for n in re.findall(r"\d[\d,]*", row.group(1))]
+
+    return counts
+
+
+def check_packed(v: dict[str, np.ndarray], data: str, cases: int) -> None:
+    """A packed vectors file holds exactly ``cases`` cases: every per-case array has that
+    length and ``offsets`` cuts ``data`` into h*w-sized pieces with nothing left over."""
+    per_case = [k for k in v if k not in (data, "outputs", "offsets")]
+    assert {k: len(v[k]) for k in per_case} == {k: cases for k in per_case}
+    offsets = v["offsets"].astype(np.int64)
+    assert len(offsets) == cases + 1 and offsets[0] == 0 and offsets[-1] == len(v[data])
+    assert np.array_equal(np.diff(offsets), v["h"].astype(np.int64) * v["w"].astype(np.int64))
+    if "outputs" in v:
+        assert len(v["outputs"]) == len(v[data])

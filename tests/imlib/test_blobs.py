@@ -108,7 +108,7 @@ def _ulps(a: float, b: float) -> int:
 
 
 @pytest.mark.vectors
-def test_blobs_match_firmware_vectors(blob_cases: list[dict[str, Any]]) -> None:
+def test_blobs_match_firmware_vectors(blob_cases: list[dict[str, Any]], vector_counts) -> None:
     total = 0
     hard: list[Any] = []
     solidity_tol_used = 0
@@ -128,7 +128,7 @@ def test_blobs_match_firmware_vectors(blob_cases: list[dict[str, Any]]) -> None:
             tuple(p["thresholds"][0]),
         )
         assert len(got) == len(case["blobs"]), (case["id"], case["kind"])
-        for blob, expected in zip(got, case["blobs"]):
+        for blob, expected in zip(got, case["blobs"], strict=True):
             total += 1
             bad = _compare(blob, expected)
             if "solidity" in bad and abs(blob.solidity - expected["solidity"]) <= SOLIDITY_TOL:
@@ -146,7 +146,7 @@ def test_blobs_match_firmware_vectors(blob_cases: list[dict[str, Any]]) -> None:
                 del bad["rotation"]
             if bad:
                 hard.append((case["id"], case["kind"], bad))
-    assert total == 1009 or total == sum(len(c["blobs"]) for c in blob_cases)
+    assert [len(blob_cases), total] == vector_counts("blobs.json")  # public set: 166, 1009
     assert hard == []
     assert solidity_tol_used <= 0.01 * total
     assert min_corner_px <= 0.01 * total

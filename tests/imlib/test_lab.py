@@ -40,6 +40,48 @@ def test_lut_pairs_share_an_entry_and_differ_from_nicla() -> None:
     assert (lut != lab_table("nicla")).any()
 
 
+def _textbook_lab(rgb565: np.ndarray) -> np.ndarray:
+    """The OpenMV Cam table's entries before the pairing, written here from the description
+    in ../shared/reference/openmv-imlib.md section 1: rounded 5/6 -> 8-bit expansion, float64
+    sRGB -> XYZ (D65) -> CIELAB, each channel rounded."""
+    r8 = np.round((rgb565 >> 11) * 255 / 31)
+    g8 = np.round(((rgb565 >> 5) & 63) * 255 / 63)
+    b8 = np.round((rgb565 & 31) * 255 / 31)
+
+    def linear(c8):
+        c = c8 / 255.0
+        return 100 * np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+    r, g, b = linear(r8), linear(g8), linear(b8)
+    x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 95.047
+    y = (0.2126 * r + 0.7152 * g + 0.0722 * b) / 100.0
+    z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 108.883
+
+    def f(t):
+        return np.where(t > 0.008856, np.cbrt(t), 7.787037 * t + 16 / 116)
+
+    lab = np.stack([116 * f(y) - 16, 500 * (f(x) - f(y)), 200 * (f(y) - f(z))], axis=1)
+    return np.round(lab).astype(int)
+
+
+def test_lut_table_follows_the_documented_formula() -> None:
+    """The public vectors have no LUT table (lab_lut.npz is in the hidden set only), so the
+    whole table is checked against the documented recipe: textbook LAB of each pixel, then
+    each pair differing only in the blue LSB averaged, truncated toward zero."""
+    lab = _textbook_lab(np.arange(65536))
+    pairs = np.trunc((lab[0::2] + lab[1::2]) / 2).astype(int)
+    expected = np.repeat(pairs, 2, axis=0)
+    ours = lab_table("lut").astype(int)
+    assert int((ours != expected).any(axis=1).sum()) == 0
+    # properties any LAB table has: L in 0..100, black and white at its ends, greys near
+    # neutral (within 3: a pair mixes in the pixel one blue LSB away), L rising with grey
+    assert (ours[:, 0].min(), ours[:, 0].max()) == (0, 100)
+    assert ours[0, 0] == 0 and ours[0xFFFF, 0] == 100
+    greys = np.array([(v << 11) | ((2 * v) << 5) | v for v in range(32)])
+    assert np.abs(ours[greys, 1:]).max() <= 3
+    assert np.all(np.diff(ours[greys, 0]) > 0)
+
+
 def test_unknown_board_names_valid_choices() -> None:
     assert BOARDS == ("nicla", "lut")
     with pytest.raises(ValueError, match="nicla.*lut"):

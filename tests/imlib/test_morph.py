@@ -8,6 +8,8 @@ import pytest
 
 from balloon_cli.imlib import binary, close, dilate, erode, fill_rect, open_
 
+from .conftest import check_packed
+
 OPS = {0: erode, 1: dilate, 2: open_, 3: close}
 
 
@@ -64,8 +66,10 @@ def test_binary_and_fill_rect_clipping() -> None:
 
 
 @pytest.mark.vectors
-def test_morphology_matches_firmware_vectors(morph_vectors: dict[str, np.ndarray]) -> None:
+def test_morphology_matches_firmware_vectors(morph_vectors: dict[str, np.ndarray], vector_counts) -> None:
     v = morph_vectors
+    assert [len(v["h"])] == vector_counts("morph.npz")  # public set: 298 cases
+    check_packed(v, "inputs", len(v["h"]))  # every input and output pixel belongs to a case
     mismatches = []
     for i in range(len(v["h"])):
         shape = (int(v["h"][i]), int(v["w"][i]))

@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 
 from balloon_cli.imlib import Statistics, grid_channel_means, grid_means, lab_table, rgb565_to_lab, statistics
 
+from .conftest import check_packed
+
 FIELDS = [f.name for f in dataclasses.fields(Statistics)]
 
 
@@ -91,21 +93,25 @@ def test_grid_means_equal_per_cell_statistics(seed: int, rows: int, cols: int, c
 
 
 def _cases(stats_vectors: dict[str, np.ndarray]):
+    check_packed(stats_vectors, "pixels", len(stats_vectors["w"]))  # no case or pixel unread
     pixels, offsets = stats_vectors["pixels"], stats_vectors["offsets"]
     for i in range(len(stats_vectors["w"])):
         yield i, pixels[offsets[i] : offsets[i + 1]].reshape(int(stats_vectors["h"][i]), int(stats_vectors["w"][i]))
 
 
 @pytest.mark.vectors
-def test_statistics_match_firmware_vectors(stats_vectors: dict[str, np.ndarray]) -> None:
+def test_statistics_match_firmware_vectors(stats_vectors: dict[str, np.ndarray], vector_counts) -> None:
     table = lab_table("nicla")
     mismatches = []
+    cases = pixels = 0
     for i, px in _cases(stats_vectors):
+        cases, pixels = cases + 1, pixels + px.size
         got = statistics(table[px])
         for name in FIELDS:
             if getattr(got, name) != int(stats_vectors[name][i]):
                 mismatches.append((i, str(stats_vectors["kind"][i]), name, getattr(got, name), int(stats_vectors[name][i])))
     assert len(FIELDS) == 24 and mismatches == []
+    assert [cases, pixels] == vector_counts("stats.npz")  # public set: 404 cases, 182395 pixels
 
 
 @pytest.mark.vectors
@@ -115,11 +121,12 @@ def test_vectors_exercise_the_float32_trap(stats_vectors: dict[str, np.ndarray])
 
 
 @pytest.mark.vectors
-def test_grid_means_match_firmware_vectors(stats_vectors: dict[str, np.ndarray]) -> None:
+def test_grid_means_match_firmware_vectors(stats_vectors: dict[str, np.ndarray], vector_counts) -> None:
     table = lab_table("nicla")
-    mismatches = 0
+    mismatches = cases = 0
     for i, px in _cases(stats_vectors):
+        cases += 1
         got = grid_means(table[px], 1, 1)[0, 0]
         expected = [int(stats_vectors[f"{c}_mean"][i]) for c in "lab"]
         mismatches += int((got != expected).sum())
-    assert mismatches == 0
+    assert mismatches == 0 and cases == vector_counts("stats.npz")[0]

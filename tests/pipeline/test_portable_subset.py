@@ -20,7 +20,8 @@ def _mpy_cross() -> str:
     exe = Path(sys.executable).parent / "mpy-cross"
     if exe.exists():
         return str(exe)
-    mpy_cross = pytest.importorskip("mpy_cross")
+    import mpy_cross  # a base dependency: a broken install fails, not skips
+
     return mpy_cross.mpy_cross
 
 

@@ -167,7 +167,7 @@ def _random_sequence(seed: int, n: int = 300):
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
 def test_mot_counts_match_motmetrics(seed):
-    mm = pytest.importorskip("motmetrics")
+    import motmetrics as mm  # the test extra installs it: a broken install fails, not skips
     p, t = _random_sequence(seed)
     s = score(p, t)
     pf = s.per_frame

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import socket
 
 import pytest
 
@@ -52,7 +53,11 @@ def test_tune_improves_on_the_base_and_pool_equals_in_process(stills, base, tmp_
     assert one.executor == "in process" and len(one.trials) == 7
     assert one.base.index == 0 and one.base.params == {}
     assert one.base.train.frames == 4 and one.base.held.frames == 2
-    assert one.best.value >= one.base.value
+    # the base is known to be poor here (it locks onto the white patch in every tuning frame),
+    # so the search must find a strictly better trial, not merely keep the base
+    assert (one.base.train.hits, one.base.train.false_locks) == (0, 4)
+    assert one.best.index != 0 and one.best.value > one.base.value
+    assert one.best.held.hits > one.base.held.hits
     assert one.best.train.hits == 4 and one.best.train.false_locks == 0
     pooled = tune.tune([frames], [boxes], base, space=space, trials=6, workers=2, seed=2,
                        split="interleaved", output=tmp_path / "best.toml",
@@ -66,19 +71,72 @@ def test_tune_improves_on_the_base_and_pool_equals_in_process(stills, base, tmp_
     assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
 
 
-def test_tune_on_a_dask_local_cluster(stills, base):
-    distributed = pytest.importorskip("distributed")
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A small local Dask cluster of worker processes, so every trial and the scattered data
+    cross a process boundary (pickling), as on a real cluster."""
+    import distributed  # the test extra installs dask[distributed]: import it plainly
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  protocol="tcp", dashboard_address=None) as cluster:
+        yield cluster
+
+
+def test_tune_on_a_dask_local_cluster(stills, base, dask_cluster):
     frames, boxes = stills
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  protocol="tcp",
-                                  dashboard_address=None) as cluster:
-        report = tune.tune([frames], [boxes], base, space=["sensitivity=1:4", "bg_weight=0:3"],
-                           trials=3, dask_address=cluster.scheduler_address, seed=2,
-                           split="interleaved")
+    report = tune.tune([frames], [boxes], base, space=["sensitivity=1:4", "bg_weight=0:3"],
+                       trials=3, dask_address=dask_cluster.scheduler_address, seed=2,
+                       split="interleaved")
     local = tune.tune([frames], [boxes], base, space=["sensitivity=1:4", "bg_weight=0:3"],
                       trials=3, workers=1, seed=2, split="interleaved")
-    assert report.executor.startswith("dask tcp://")
-    assert [t.train for t in report.trials] == [t.train for t in local.trials]
+    assert report.executor == f"dask {dask_cluster.scheduler_address}"
+    assert [t.index for t in report.trials] == [0, 1, 2, 3]
+    assert [(t.params, t.train, t.held) for t in report.trials] == \
+        [(t.params, t.train, t.held) for t in local.trials]
+
+
+def test_cli_tune_on_dask(cli, stills, base, tmp_path, monkeypatch, dask_cluster):
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = stills
+    P.dump(base, tmp_path / "base.toml")
+    r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml",
+            "--space", "sensitivity=1:4", "--trials", "2", "--split", "interleaved", "--json",
+            "--dask", dask_cluster.scheduler_address, "-o", tmp_path / "d.toml")
+    assert r.exit_code == 0, r.stderr
+    got = json.loads(r.stdout)
+    local = tune.tune([frames], [boxes], base, space=["sensitivity=1:4"], trials=2, workers=1,
+                      split="interleaved")
+    assert got["executor"] == f"dask {dask_cluster.scheduler_address}" and got["trials"] == 3
+    assert got["best"]["index"] == local.best.index
+    assert got["profile"] == str(tmp_path / "d.toml") and (tmp_path / "d.toml").exists()
+
+
+def test_cli_tune_with_an_unreachable_dask_scheduler(cli, stills, base, tmp_path,
+                                                     monkeypatch):
+    # tune connects with a fixed 10 s timeout (no option shortens it): this test passes the
+    # real distributed.Client a 0.5 s one, so it still meets a real failed connection, fast
+    import distributed
+
+    real_client = distributed.Client
+    monkeypatch.setattr(distributed, "Client",
+                        lambda address, timeout=None, **kw: real_client(address, timeout="0.5s",
+                                                                        **kw))
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = stills
+    P.dump(base, tmp_path / "base.toml")
+    with socket.socket() as s:  # a port that nothing listens on
+        s.bind(("127.0.0.1", 0))
+        address = f"tcp://127.0.0.1:{s.getsockname()[1]}"
+    r = cli("tune", frames, "--truth", boxes, "--profile", tmp_path / "base.toml",
+            "--trials", "2", "--split", "interleaved", "--dask", address,
+            "-o", tmp_path / "d.toml")
+    assert r.exit_code == 1 and r.exception is None
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert lines[0].startswith(f"balloon: error: cannot reach the Dask scheduler at {address}")
+    assert not (tmp_path / "d.toml").exists()
 
 
 def test_tune_errors(stills, base):
