@@ -29,11 +29,23 @@ def _commands():
 
 
 def _options(cmd):
-    """(option, annotation, min, max) of the command's valued options (Typer's own types)."""
+    """(option, annotation, min, max) of the command's valued options: Typer >= 0.29 keeps
+    the annotation, older ones a click type (INT, FLOAT, IntRange, FloatRange, Choice)."""
     for p in cmd.params:
         if type(p).__name__ != "TyperOption" or p.is_flag or p.count:
             continue
-        yield p.opts[0], p.type_descriptor.annotation, p.min, p.max
+        described = getattr(p, "type_descriptor", None)
+        if described is not None:
+            yield p.opts[0], described.annotation, p.min, p.max
+            continue
+        kind = type(p.type).__name__
+        lo, hi = getattr(p.type, "min", None), getattr(p.type, "max", None)
+        if kind in ("IntParamType", "IntRange"):
+            yield p.opts[0], int, lo, hi
+        elif kind in ("FloatParamType", "FloatRange"):
+            yield p.opts[0], float, lo, hi
+        elif kind == "Choice":
+            yield p.opts[0], typing.Literal["choice"], None, None
 
 
 def _bad_values(annotation, lo, hi):

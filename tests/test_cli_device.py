@@ -144,7 +144,7 @@ def test_bad_side_is_refused_before_touching_the_camera(cli):
     r = cli("sample", "--side", "up", "--port", "emu://nicla")
     assert r.exit_code == 2   # a bad option value: usage error, the choices named
     assert r.stderr.strip().splitlines()[-1] == (
-        "Error: Invalid value for '--side': Value error, 'up' is not one of 'left', 'center', "
+        "Error: Invalid value for '--side': 'up' is not one of 'left', 'center', "
         "'right'.")
 
 

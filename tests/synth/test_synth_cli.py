@@ -67,7 +67,7 @@ def test_unknown_scene_is_one_line_naming_the_choices(cli, tmp_path: Path):
     r = cli("synth", "-o", "clip.mp4", "--scene", "nope")
     assert r.exit_code == 2   # a bad option value: usage error, the choices named
     assert r.stderr.strip().splitlines()[-1] == (
-        "Error: Invalid value for '--scene': Value error, 'nope' is not one of "
+        "Error: Invalid value for '--scene': 'nope' is not one of "
         + ", ".join(f"'{n}'" for n in SCENES) + ".")
     assert list(tmp_path.iterdir()) == []
 
