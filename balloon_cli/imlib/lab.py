@@ -182,6 +182,15 @@ def lab_table(board: str = "nicla") -> NDArray[np.int8]:
     return _cached_table(check_board(board))
 
 
+@lru_cache(maxsize=None)
+def l_table(board: str = "nicla") -> NDArray[np.int8]:
+    """The L column of :func:`lab_table`, contiguous (65536,) int8: one gather per pixel
+    when only L is wanted (the highlight stage's ``l_max()``)."""
+    table = np.ascontiguousarray(lab_table(board)[:, 0])
+    table.setflags(write=False)
+    return table
+
+
 def rgb565_to_lab(frame_rgb565: NDArray[np.uint16], board: str = "nicla") -> NDArray[np.int8]:
     """Convert an RGB565 frame to the board's L, A, B values.
 

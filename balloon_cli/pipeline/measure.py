@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, at_least, plain_blob, find_blobs
-from balloon_cli.imlib.lab import rgb565_to_lab
+from balloon_cli.imlib.lab import l_table
 from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
 
 #: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
@@ -109,7 +109,7 @@ def box_l_max(frame: NDArray[Any], box: Sequence[int], board: str = "nicla") -> 
     x, y, w, h = (int(v) for v in box[:4])
     crop = frame[y:y + h, x:x + w]
     rgb565 = crop if crop.ndim == 2 else bgr_to_rgb565(crop)
-    return int(rgb565_to_lab(rgb565, board)[..., 0].max())
+    return int(l_table(board)[rgb565].max())
 
 
 class CellMeans:
