@@ -95,18 +95,8 @@ class CellsRecorder(CsvRecorder):
         Raises:
             OutputError: the write failed (a full disk); the file holds whole frames only.
         """
-        t = f"{grid.t_ms / 1000:.3f}"
-        text = "".join(f"{grid.ab[r][c][0]},{grid.ab[r][c][1]},{grid.frame},{r},{c},{side},{t}\n"
-                       for r, c in cells)
-        try:
-            self._write(text)
-        except OSError as exc:
-            raise OutputError(f"cannot write {self.part}: {exc.strerror or exc}; the "
-                              f"{self.rows} complete rows before it are kept",
-                              hint="free some disk space, then sample again with --append") \
-                from None
-        self.rows += len(cells)
-        return len(cells)
+        return self.write_rows([(grid.ab[r][c][0], grid.ab[r][c][1], r, c) for r, c in cells],
+                               grid.frame, grid.t_ms, side)
 
 
 def write_cells(recorder: CellsRecorder, frame: ViewFrame, rect: Rect) -> int:

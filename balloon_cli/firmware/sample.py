@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -163,21 +163,31 @@ class CsvRecorder:
             OutputError: the write failed (a full disk): the ``.part`` file is cut back to
                 the last complete frame, so it holds whole lines only.
         """
-        t = f"{frame.t_ms / 1000:.3f}"
-        lines = []
-        for i, (a, b) in enumerate(frame.ab):
-            r, c = row + i // 3 - 1, col + i % 3 - 1
-            lines.append(f"{a},{b},{frame.frame},{r},{c},{side},{t}\n")
+        self.write_rows([(a, b, row + i // 3 - 1, col + i % 3 - 1)
+                         for i, (a, b) in enumerate(frame.ab)], frame.frame, frame.t_ms, side)
+        if self._legacy is not None:
+            self._legacy.write_frame(frame)
+
+    def write_rows(self, cells: Sequence[tuple[int, int, int, int]], frame: int, t_ms: int,
+                   side: str) -> int:
+        """Write the rows ``(a, b, row, col)`` of one frame as whole lines, flushed to the
+        OS; returns how many.
+
+        Raises:
+            OutputError: the write failed (a full disk): the ``.part`` file is cut back to
+                the last complete frame, so it holds whole lines only.
+        """
+        t = f"{t_ms / 1000:.3f}"
+        text = "".join(f"{a},{b},{frame},{r},{c},{side},{t}\n" for a, b, r, c in cells)
         try:
-            self._write("".join(lines))
+            self._write(text)
         except OSError as exc:
             raise OutputError(f"cannot write {self.part}: {exc.strerror or exc}; the "
                               f"{self.rows} complete rows before it are kept",
                               hint="free some disk space, then sample again with --append") \
                 from None
-        self.rows += len(lines)
-        if self._legacy is not None:
-            self._legacy.write_frame(frame)
+        self.rows += len(cells)
+        return len(cells)
 
     #: The OS write the rows go through (replaced by the full-disk tests).
     raw_write = staticmethod(os.write)
