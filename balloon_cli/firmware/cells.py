@@ -167,17 +167,7 @@ def run_cell_sampling(transport, profile: Profile, rect: Rect, recorder: CellsRe
     except SampleError:
         recorder.discard()
         raise
-    path = None
-    try:
-        if recorder.rows:
-            path = recorder.commit()
-        else:
-            recorder.discard()
-    except OSError as exc:
-        raise OutputError(f"cannot finish {recorder.path}: {exc.strerror or exc}; the "
-                          f"complete rows are in {recorder.part}",
-                          hint=f"free some disk space, then: mv {recorder.part} "
-                               f"{recorder.path}") from None
+    path = recorder.finish()
     run = CellsRun(path=path, frames=count["frames"], rows=recorder.rows, garbled=end.garbled,
                    stopped=end.stopped, error=failures[0] if failures else end.error)
     if end.stopped == "interrupted":

@@ -215,6 +215,24 @@ class CsvRecorder:
             self._legacy.commit()
         return self.path
 
+    def finish(self, keep_empty: bool = False) -> Path | None:
+        """At the end of a run: :meth:`commit` the rows, or :meth:`discard` an empty file
+        (unless `keep_empty`); returns FILE, or None when nothing was recorded.
+
+        Raises:
+            OutputError: even the commit failed (a full disk): the ``.part`` stays, whole.
+        """
+        try:
+            if self.rows or keep_empty:
+                return self.commit()
+            self.discard()
+            return None
+        except OSError as exc:
+            raise OutputError(f"cannot finish {self.path}: {exc.strerror or exc}; the "
+                              f"complete rows are in {self.part}",
+                              hint=f"free some disk space, then: mv {self.part} "
+                                   f"{self.path}") from None
+
     def discard(self) -> None:
         """Close and delete FILE.part (nothing was recorded)."""
         self._handle.close()
@@ -375,17 +393,7 @@ def run_sampling(transport, profile: Profile, side: str, recorder: CsvRecorder, 
     stopped, error = stream_script(transport, script, on_line)
     if failures:
         error = failures[0]
-    path = None
-    try:
-        if recorder.rows:
-            path = recorder.commit()
-        else:
-            recorder.discard()
-    except OSError as exc:   # even the commit could not be done: the .part stays, whole
-        raise OutputError(f"cannot finish {recorder.path}: {exc.strerror or exc}; the "
-                          f"complete rows are in {recorder.part}",
-                          hint=f"free some disk space, then: mv {recorder.part} "
-                               f"{recorder.path}") from None
+    path = recorder.finish()
     pairs = counts["frames"] * CELLS
     # What the camera sent: exactly `frames` when its script ran to the end; else its final
     # count (an unchecked line: only trusted when it is plausible), else its frame counter.

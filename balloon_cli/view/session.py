@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from balloon_cli import profile as profiles
-from balloon_cli.errors import BalloonError, OutputError, SampleError
+from balloon_cli.errors import BalloonError, SampleError
 from balloon_cli.firmware.cells import CellsRecorder, Rect, open_recorder, write_cells
 from balloon_cli.firmware.sample import ROW, SIDES
 from balloon_cli.firmware.view import ViewFrame
@@ -250,12 +250,7 @@ class ViewSession:
                 if rec.closed:
                     continue
                 try:
-                    done.append(rec.commit())
-                except OSError as exc:
-                    raise OutputError(f"cannot finish {rec.path}: {exc.strerror or exc}; the "
-                                      f"rows are in {rec.part}",
-                                      hint=f"free some disk space, then: mv {rec.part} "
-                                           f"{rec.path}") from None
+                    done.append(rec.finish(keep_empty=True))
                 finally:
                     self._recorders.pop(mode, None)
         return done

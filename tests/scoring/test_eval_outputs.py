@@ -19,7 +19,8 @@ from balloon_cli.scoring.eval import (CSV_COLUMNS, DETECTOR_COLUMNS, FRAME_PNG,
                                       PLOT_FILES_NO_TRUTH, evaluate)
 from balloon_cli.video import FOURCCS, AnnotatedWriter, choose_codec
 
-from ..pipeline.synth import RADIUS, disc_centre, disc_profile, write_clip, write_images
+from ..pipeline.synth import (RADIUS, disc_centre, disc_profile, read_video, write_clip,
+                              write_images)
 
 N = 8
 BIG = (320, 240)   # the input; the disc profile is HQVGA, 240x160
@@ -54,19 +55,6 @@ def truth(tmp_path):
 def _rows(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
-
-
-def _decode(path):
-    cap = cv2.VideoCapture(str(path))
-    assert cap.isOpened()
-    frames = []
-    while True:
-        ok, frame = cap.read()
-        if not ok:
-            break
-        frames.append(frame)
-    cap.release()
-    return frames
 
 
 def _json(r):
@@ -139,7 +127,7 @@ def test_out_is_at_the_input_size_and_says_its_codec(cli, big, truth, tmp_path):
     assert line == [f"annotated video codec: {name} ({expected}), 320x240"
                     + ("" if name == "H.264" else
                        "; no H.264 encoder in this OpenCV build (browsers may not play it)")]
-    frames = _decode(tmp_path / "ann.mp4")
+    frames = read_video(tmp_path / "ann.mp4")
     assert len(frames) == N and frames[0].shape == (240, 320, 3)
     # the white cross where the detector's track lands in the input's pixels (not where it
     # is in the detector's), the status band at the top
@@ -172,7 +160,7 @@ def test_the_writer_falls_back_and_fails_in_one_line(tmp_path):
         for _ in range(3):
             w.write(np.zeros((240, 320, 3), np.uint8))
     assert w.codec == "mp4v" and w.codec_name == "MPEG-4 Part 2"
-    assert len(_decode(tmp_path / "a.mp4")) == 3
+    assert len(read_video(tmp_path / "a.mp4")) == 3
     from balloon_cli.errors import VideoError
 
     with pytest.raises(VideoError, match=r"cannot write video .*b.mp4: OpenCV has no encoder "
@@ -186,7 +174,7 @@ def test_an_odd_sized_input_gets_an_even_video_with_the_same_coordinates(tmp_pat
     seq = tmp_path / "seq"
     write_images(seq, range(4), size_wh=(241, 161))
     report = evaluate(seq, disc_profile(), out_path=tmp_path / "o.mp4")
-    frames = _decode(tmp_path / "o.mp4")
+    frames = read_video(tmp_path / "o.mp4")
     assert report.input_size_wh == (241, 161) and len(frames) == 4
     assert frames[0].shape == (162, 242, 3)       # one black column and row added
     assert frames[0][:, 241].max() < 40 and frames[0][161, :].max() < 40
