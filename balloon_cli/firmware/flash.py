@@ -288,7 +288,7 @@ def wait_for_frames(transport, count: int, timeout: float, hint: str | None = No
                                  "its REPL prompt (main.py ended or raised as it started, before "
                                  "the port was reopened; `balloon sim` shows its error)",
                                  hint or "check the camera with `balloon monitor`")
-            raise FlashError(f"main.py is in place, but no " + (
+            raise FlashError("main.py is in place, but no " + (
                 "header line" if header_only else "per-frame line") + f" arrived within "
                              f"{timeout:g} s after the reset ({len(frames)} of {count})",
                              hint or "check the camera with `balloon monitor`")

@@ -13,7 +13,9 @@ times faster than bit by bit in MicroPython (README, "On the camera"); the host 
 
 from __future__ import annotations
 
+import ast
 import binascii
+from typing import Any
 
 
 def crc16(data: bytes) -> int:
@@ -41,4 +43,15 @@ def check_field(body: bytes, kind: str = "crc16") -> bytes:
     return b"%d" % crc16(body)
 
 
-__all__ = ["CHECKS", "check_field", "crc16", "line_crc"]
+def marked_value(line: str, marker: str) -> Any:
+    """The value of a line a camera script printed as ``<marker> <repr(value)>`` (a header,
+    a result); None when `line` is not one, or it was torn or garbled on the way."""
+    if not line.startswith(marker + " "):
+        return None
+    try:
+        return ast.literal_eval(line[len(marker) + 1:].strip())
+    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
+        return None
+
+
+__all__ = ["CHECKS", "check_field", "crc16", "line_crc", "marked_value"]

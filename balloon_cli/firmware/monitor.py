@@ -32,14 +32,13 @@ Example:
 
 from __future__ import annotations
 
-import ast
 import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from balloon_cli.errors import DeviceError, Interrupted
-from balloon_cli.firmware.linecheck import line_crc
+from balloon_cli.firmware.linecheck import line_crc, marked_value
 
 #: The per-frame line, field by field (see the module docstring).
 FRAME_LINE_FORMAT = "F,<n>,<dt_ms>,<trk>,<x>,<y>,<r>,<bx>,<by>,<bw>,<bh>,<score>,<check>"
@@ -161,13 +160,7 @@ def _parse_frame_line(text: str, line_format: int) -> FrameLine | None:
 
 def parse_header(line: str, marker: str = HEADER_MARKER) -> dict | None:
     """The ``BALLOON-MAIN {...}`` header's dict (or another `marker`'s), or None."""
-    text = line.strip()
-    if not text.startswith(marker + " "):
-        return None
-    try:
-        value = ast.literal_eval(text[len(marker) + 1:])
-    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
-        return None
+    value = marked_value(line.strip(), marker)
     return value if isinstance(value, dict) else None
 
 
@@ -227,6 +220,19 @@ class LineReader:
 
 
 # -- the monitor ----------------------------------------------------------------------------
+#: The camera's frame rate is the mean over this many of its last frame times.
+FPS_WINDOW = 30
+
+
+def rolling_fps(dts: list[int], dt_ms: int) -> float | None:
+    """Add a frame time to `dts` (kept to the last :data:`FPS_WINDOW`); the mean rate, or
+    None while they sum to 0."""
+    dts.append(dt_ms)
+    del dts[:-FPS_WINDOW]
+    total = sum(dts)
+    return 1000.0 * len(dts) / total if total > 0 else None
+
+
 @dataclass
 class MonitorStats:
     """Running counts of a monitor session.
@@ -262,10 +268,7 @@ class MonitorStats:
         self.frames += 1
         self.last = frame
         if frame.dt_ms is not None:
-            self._dts.append(frame.dt_ms)
-            del self._dts[:-30]
-            total = sum(self._dts)
-            self.fps = 1000.0 * len(self._dts) / total if total > 0 else None
+            self.fps = rolling_fps(self._dts, frame.dt_ms)
 
     def to_dict(self) -> dict:
         """JSON-ready summary."""

@@ -41,7 +41,6 @@ recording stops while the disk still has room for the mp4's index and the times 
 
 from __future__ import annotations
 
-import ast
 import binascii
 import contextlib
 import errno
@@ -62,7 +61,7 @@ from numpy.typing import NDArray
 from balloon_cli.device.session import StopStream, stream_script
 from balloon_cli.errors import BalloonError, Interrupted, OutputError, VideoError
 from balloon_cli.firmware import templates
-from balloon_cli.firmware.linecheck import check_field
+from balloon_cli.firmware.linecheck import check_field, marked_value
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
 
@@ -121,11 +120,6 @@ def checksum(data: bytes, kind: str = "crc32") -> int:
     return binascii.crc32(data) & 0xFFFFFFFF
 
 
-def line_check(body: bytes, check: str = "crc32") -> bytes:
-    """Format 2's ``<check>`` of a line whose bytes before ``,<check>`` are `body`."""
-    return check_field(body, check)
-
-
 def format_frame_line(frame: Frame, line_format: int = LINE_FORMAT,
                       check: str = "crc32") -> bytes:
     """The line the camera prints for `frame` (without the newline); tests use it.
@@ -141,7 +135,7 @@ def format_frame_line(frame: Frame, line_format: int = LINE_FORMAT,
                                      checksum(frame.data, check))
         return head + b64
     body = b"%s,%d,%d,%d,%s" % (tag, frame.frame, frame.t_ms, len(frame.data), b64)
-    return body + b"," + line_check(body, check)
+    return body + b"," + check_field(body, check)
 
 
 def parse_frame_line(line: bytes, line_format: int = LINE_FORMAT,
@@ -158,7 +152,7 @@ def parse_frame_line(line: bytes, line_format: int = LINE_FORMAT,
         return _parse_format1(text, check)
     body, sep, value = text.rpartition(b",")
     shape = _FIELD if check == "crc16" else _HEX
-    if not sep or not shape.fullmatch(value) or line_check(body, check) != value:
+    if not sep or not shape.fullmatch(value) or check_field(body, check) != value:
         return None
     parts = body.split(b",", 4)
     if len(parts) != 5 or parts[0] not in (b"J", b"R") or \
@@ -189,11 +183,7 @@ def _parse_format1(text: bytes, check: str) -> Frame | None:
 
 def parse_header(line: bytes) -> dict | None:
     """The ``BALLOON-RECORD {...}`` header's dict, or None if `line` is not one (or garbled)."""
-    text = line.strip()
-    marker = HEADER_MARKER.encode() + b" "
-    if not text.startswith(marker):
-        return None
-    header = _literal(text[len(marker):])
+    header = marked_value(line.strip().decode("utf-8", "replace"), HEADER_MARKER)
     return header if isinstance(header, dict) else None
 
 
@@ -670,7 +660,7 @@ def run_recording(transport, profile: Profile, recorder: Recorder, *,
                     state["size_wh"] = (header["width"], header["height"])
             return
         if text.startswith(b"BALLOON-DONE "):
-            done = _literal(text[len(b"BALLOON-DONE "):])
+            done = marked_value(text.decode("utf-8", "replace"), "BALLOON-DONE")
             state["done"] = done if isinstance(done, int) else None
             return
         if text.startswith(b"WARNING"):
@@ -749,10 +739,3 @@ def _plays(path: Path) -> bool:
         return bool(cap.isOpened()) and cap.get(cv2.CAP_PROP_FRAME_COUNT) > 0
     finally:
         cap.release()
-
-
-def _literal(text: bytes):
-    try:
-        return ast.literal_eval(text.decode("utf-8", "replace").strip())
-    except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
-        return None

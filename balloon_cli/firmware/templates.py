@@ -7,7 +7,6 @@ reach the generated code only through the ``py`` filter, which emits a Python li
 
 from __future__ import annotations
 
-import ast
 import math
 import os
 import subprocess
@@ -124,10 +123,9 @@ def validate_micropython(source: str, name: str = "main.py") -> None:
 
 def read_marker(output: str, marker: str) -> Any:
     """The value a camera script printed as ``<marker> <repr(value)>``; None if absent or torn."""
+    from balloon_cli.firmware.linecheck import marked_value
+
     for line in output.splitlines():
         if line.startswith(marker + " "):
-            try:
-                return ast.literal_eval(line[len(marker) + 1:].strip())
-            except (ValueError, SyntaxError, MemoryError, RecursionError):
-                return None
+            return marked_value(line, marker)
     return None

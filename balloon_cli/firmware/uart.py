@@ -23,7 +23,7 @@ from balloon_cli import link
 from balloon_cli.errors import DeviceError, Interrupted
 # SILENT_S: warn when the wire has been silent (or sent no valid frame) this long; the USB
 # monitor's constant (balloon_cli.firmware.monitor), re-exported here.
-from balloon_cli.firmware.monitor import SILENT_S, parse_frame_line
+from balloon_cli.firmware.monitor import SILENT_S, parse_frame_line, rolling_fps
 
 FORMATS = ("binary", "line")
 
@@ -78,10 +78,8 @@ class UartStats:
             self.switches += 1
         self.frames += 1
         self.last = frame
-        if frame.dt_ms:
-            self._dts.append(frame.dt_ms)
-            del self._dts[:-30]
-            self.fps = 1000.0 * len(self._dts) / sum(self._dts)
+        if frame.dt_ms:   # 0: the packet's first frame, no time yet
+            self.fps = rolling_fps(self._dts, frame.dt_ms)
 
     def to_dict(self) -> dict:
         return {"frames": self.frames, "garbled": self.garbled,

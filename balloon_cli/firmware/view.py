@@ -15,7 +15,6 @@ measures its 3 x 3 block; ``<check>`` is the CRC-16 of the line's bytes before i
 
 from __future__ import annotations
 
-import ast
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -23,7 +22,7 @@ from dataclasses import dataclass
 from balloon_cli.device.session import StopStream, stream_script
 from balloon_cli.errors import BalloonError
 from balloon_cli.firmware import templates
-from balloon_cli.firmware.linecheck import crc16
+from balloon_cli.firmware.linecheck import crc16, marked_value
 from balloon_cli.firmware.record import DEFAULT_QUALITY, QUALITY_RANGE, parse_frame_line
 from balloon_cli.firmware.sample import GRID_COLS, GRID_ROWS
 from balloon_cli.profile import Profile
@@ -100,17 +99,14 @@ def parse_grid_line(line: bytes, rows: int = GRID_ROWS, cols: int = GRID_COLS
 
 def parse_header(line: bytes) -> ViewHeader | None:
     """The header of a view session, or None if `line` is not one (or is garbled)."""
-    text = line.strip()
-    marker = HEADER_MARKER.encode() + b" "
-    if not text.startswith(marker):
+    d = marked_value(line.strip().decode("utf-8", "replace"), HEADER_MARKER)
+    if not isinstance(d, dict):
         return None
     try:
-        d = ast.literal_eval(text[len(marker):].decode("utf-8", "replace"))
         header = ViewHeader(width=int(d["width"]), height=int(d["height"]),
                             cell_wh=(int(d["cell"][0]), int(d["cell"][1])),
                             rows=int(d["rows"]), cols=int(d["cols"]))
-    except (ValueError, TypeError, SyntaxError, KeyError, IndexError, MemoryError,
-            RecursionError):
+    except (ValueError, TypeError, KeyError, IndexError):
         return None
     return header
 
