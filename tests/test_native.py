@@ -266,6 +266,7 @@ def test_pure_kernels_run_no_compiled_code(monkeypatch):
     it gives what the compiled one gives."""
     import balloon_cli.imlib.blobs as imblobs
     import balloon_cli.pipeline.measure as measure
+    import balloon_cli.pipeline.resize as resize
     from balloon_cli.pipeline.decisions import choose_kernels
 
     profile, frames = disc_profile(), _clip()
@@ -274,7 +275,8 @@ def test_pure_kernels_run_no_compiled_code(monkeypatch):
     def refuse(name):
         raise AssertionError(f"the pure detector looked up the compiled {name!r}")
 
-    for module, attr in ((_native, "native"), (imblobs, "_native"), (measure, "_native")):
+    for module, attr in ((_native, "native"), (imblobs, "_native"), (measure, "_native"),
+                         (resize, "_native")):
         monkeypatch.setattr(module, attr, refuse)
     _same(_run(profile, frames, False), want)
     with pytest.raises(ValueError, match="kernels must be one of auto, compiled, pure"):

@@ -4,7 +4,7 @@ The decisions are the files of ``portable/``: their compiled build when it is in
 current, else the ``.py`` files themselves (the same source text, see
 :mod:`balloon_cli._native`; the compiled one is only faster; all four modules come from the
 same side, since ``frame`` calls the others). The measuring half has compiled kernels too
-(``means``, ``cellmask``, ``blobs_native``) with numpy twins. Results are identical either
+(``means``, ``cellmask``, ``blobs_native``, ``resize``) with numpy or OpenCV twins. Results are identical either
 way (tests/test_native.py); ``BALLOON_NATIVE=0`` turns every compiled kernel off.
 """
 
@@ -16,7 +16,7 @@ from types import SimpleNamespace
 from balloon_cli._native import PORTABLE, native
 
 #: The compiled measuring kernels the detector uses.
-MEASURE_KERNELS = ("means", "cellmask", "blobs_native")
+MEASURE_KERNELS = ("means", "cellmask", "blobs_native", "resize")
 #: ``Detector(kernels=...)``: ``auto`` every compiled kernel that is built, ``compiled`` all
 #: of them or an error, ``pure`` none.
 CHOICES = ("auto", "compiled", "pure")

@@ -137,7 +137,8 @@ class Detector:
             VideoError: for a frame of unusable shape or dtype.
         """
         p = self.params
-        sensor, resized = sensor_frame(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]))
+        sensor, resized = sensor_frame(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]),
+                                       native=self.kernels.native)
         return Measured(self._means(sensor), resized,
                         sensor if p["highlight_min"] > 0 else None)
 

@@ -21,13 +21,14 @@ from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, at_least, plain_blob, find_blobs
 from balloon_cli.imlib.lab import l_table
 from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
+from balloon_cli.pipeline.resize import area_resize
 
 #: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
 BlobTuple = tuple[int, int, int, int, int, int, float, float]
 
 
 def sensor_frame(frame: NDArray[Any], resolution_wh: tuple[int, int],
-                 min_hw: tuple[int, int] = (1, 1)
+                 min_hw: tuple[int, int] = (1, 1), *, native: bool = True
                  ) -> tuple[NDArray[Any], tuple[int, int] | None]:
     """A frame at the profile's resolution, still BGR or RGB565 as it came.
 
@@ -36,11 +37,12 @@ def sensor_frame(frame: NDArray[Any], resolution_wh: tuple[int, int],
         resolution_wh: the profile's (width, height).
         min_hw: (grid_rows, grid_cols): a frame to be resized must have at least one
             pixel per cell.
+        native: resize with the compiled kernel when it is built (the same bytes).
 
     Returns:
         ((height, width, 3) uint8 BGR or (height, width) uint16 RGB565, the input's (w, h)
-        if it was resized else None). BGR frames of another size are resized with
-        ``cv2.INTER_AREA``.
+        if it was resized else None). BGR frames of another size are resized as
+        ``cv2.INTER_AREA`` does (:func:`balloon_cli.pipeline.resize.area_resize`).
 
     Raises:
         VideoError: for another array shape or dtype, an RGB565 frame of the wrong
@@ -65,7 +67,7 @@ def sensor_frame(frame: NDArray[Any], resolution_wh: tuple[int, int],
     resized = None
     if arr.shape[:2] != (h, w):
         resized = (int(arr.shape[1]), int(arr.shape[0]))
-        arr = cv2.resize(arr, (w, h), interpolation=cv2.INTER_AREA)
+        arr = area_resize(arr, (w, h), native=native)
     return arr, resized
 
 
