@@ -10,7 +10,7 @@ The compiled twins of the gather-and-sum and of the "risky cell" rule in
 import numpy as np
 
 from libc.math cimport floorf, fmaf
-from libc.stdint cimport int64_t, uint8_t, uint16_t
+from libc.stdint cimport int8_t, int64_t, uint8_t, uint16_t
 from libc.string cimport memcmp, memcpy, memset
 
 
@@ -348,3 +348,43 @@ cdef inline uint16_t _pixel565(const uint8_t* px, Py_ssize_t bpp) noexcept nogil
         return (<const uint16_t*> px)[0]
     # OpenCV COLOR_BGR2BGR565 bits: b >> 3 | (g >> 2) << 5 | (r >> 3) << 11.
     return (px[0] >> 3) | ((px[1] >> 2) << 5) | ((px[2] >> 3) << 11)
+
+
+cdef int _box_l_max(const uint8_t* p0, Py_ssize_t stride, Py_ssize_t h, Py_ssize_t w,
+                    Py_ssize_t bpp, const int8_t* l) noexcept nogil:
+    cdef Py_ssize_t y, x
+    cdef const uint8_t* px
+    cdef int best = -128, v
+    for y in range(h):
+        px = p0 + y * stride
+        for x in range(w):
+            v = l[_pixel565(px, bpp)]
+            if v > best:
+                best = v
+            px += bpp
+    return best
+
+
+def box_l_max(frame, int x, int y, int w, int h, const int8_t[::1] l_table):
+    """The largest L of the pixels of box (x, y, w, h), which lies inside `frame` and is
+    not empty: (H, W, 3) uint8 BGR or (H, W) uint16 RGB565 whose pixels are packed along
+    a row (rows may be apart: a view). `l_table` is the board's L of every RGB565 value
+    (``imlib.lab.l_table``)."""
+    cdef const uint8_t[:, :, :] bgr
+    cdef const uint16_t[:, :] f565
+    cdef const uint8_t* p0
+    cdef Py_ssize_t stride, bpp
+    cdef int m
+    if frame.ndim == 3:
+        bgr = frame
+        if bgr.strides[1] != 3 or bgr.strides[2] != 1:
+            raise ValueError("box_l_max: the pixels of a row are not packed")
+        p0, stride, bpp = &bgr[y, x, 0], bgr.strides[0], 3
+    else:
+        f565 = frame
+        if f565.strides[1] != 2:
+            raise ValueError("box_l_max: the pixels of a row are not packed")
+        p0, stride, bpp = <const uint8_t*> &f565[y, x], f565.strides[0], 2
+    with nogil:
+        m = _box_l_max(p0, stride, h, w, bpp, &l_table[0])
+    return m

@@ -176,10 +176,10 @@ class Detector:
             tuples = to_float32(tuples)
         highlight = None
         if sensor is not None:
-            board = self._board
+            board, native = self._board, self.kernels.native
 
             def highlight(blob: Sequence[int]) -> int:
-                return box_l_max(sensor, blob, board)
+                return box_l_max(sensor, blob, board, native=native)
         self.state, (i, score, tx, ty, radius) = self._mods.frame.decide_frame(
             self.confidence, self.state, tuples, d, highlight)
         if self.float32:

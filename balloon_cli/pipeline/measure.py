@@ -96,19 +96,28 @@ def bgr_to_rgb565(frame_bgr: NDArray[np.uint8]) -> NDArray[np.uint16]:
     return x[..., 0] | x[..., 1] | x[..., 2]
 
 
-def box_l_max(frame: NDArray[Any], box: Sequence[int], board: str = "nicla") -> int:
+def box_l_max(frame: NDArray[Any], box: Sequence[int], board: str = "nicla", *,
+              native: bool = True) -> int:
     """The camera's ``get_statistics(roi=box).l_max()`` of a frame at the profile's size.
 
     Args:
         frame: (H, W, 3) uint8 BGR or (H, W) uint16 RGB565, as :func:`sensor_frame` returns.
         box: (x, y, w, h) inside the frame (a blob's bounding box).
         board: LAB variant.
+        native: use the compiled kernel when it is built (the same value, read in
+            place: no crop, conversion or gathered copy).
 
     Returns:
         The largest L (0..100) of the box's pixels: the firmware's L histogram maximum,
         which is the largest L of any pixel.
     """
     x, y, w, h = (int(v) for v in box[:4])
+    kernel = _native("means") if native else None
+    if kernel is not None and x >= 0 and y >= 0 and w > 0 and h > 0 \
+            and x + w <= frame.shape[1] and y + h <= frame.shape[0] \
+            and frame.strides[1] == frame.itemsize * (3 if frame.ndim == 3 else 1) \
+            and frame.strides[-1] == frame.itemsize:
+        return int(kernel.box_l_max(frame, x, y, w, h, l_table(board)))
     crop = frame[y:y + h, x:x + w]
     rgb565 = crop if crop.ndim == 2 else bgr_to_rgb565(crop)
     return int(l_table(board)[rgb565].max())

@@ -1,8 +1,8 @@
 """Shrinking a frame to the profile's resolution: ``cv2.resize(INTER_AREA)``, faster.
 
 ``balloon eval`` of a 320x240 recording with an HQVGA (240x160) profile resizes every
-frame; OpenCV's area shrink for such a scale (not a whole number) was about two thirds of
-the detector's own time. :func:`area_resize` gives the same bytes with the compiled
+frame; OpenCV's area shrink for such a scale (not a whole number) was most of the
+detector's own time (the README's speed section has the numbers). :func:`area_resize` gives the same bytes with the compiled
 kernel (:mod:`balloon_cli._native.resize`, which follows OpenCV's float32 arithmetic
 operation by operation) and falls back to OpenCV itself when that kernel is not built,
 for whole-number scales (OpenCV's integer path) and for enlarging. Equality with OpenCV

@@ -15,6 +15,7 @@ from balloon_cli.imlib.lab import bgr888_to_rgb565, rgb565_to_lab
 from balloon_cli.imlib.morph import close, open_
 from balloon_cli.imlib.stats import grid_means
 from balloon_cli.pipeline.measure import (CellMeans, MaskBlobs, _build_mask_cv2, bgr_to_rgb565,
+                                          box_l_max,
                                           blob_tuple, build_mask, mask_blobs, morph_close,
                                           morph_open, to_rgb565)
 from balloon_cli.pipeline import params_from_profile
@@ -292,3 +293,27 @@ def test_to_rgb565_resizes_and_says_so():
 def test_to_rgb565_refuses(frame, match):
     with pytest.raises(VideoError, match=match):
         to_rgb565(frame, (240, 160), (12, 18))
+
+
+@pytest.mark.parametrize("native_on", [True, False], ids=["kernel", "numpy"])
+def test_box_l_max_is_the_largest_l_in_the_box(native_on):
+    """The highlight stage's l_max(): imlib's L of every pixel of the box, maximised;
+    for BGR and RGB565 frames, boxes at the frame's edges, one pixel, a whole frame, a
+    view of a bigger frame, and both LAB variants."""
+    if native_on and native("means") is None:
+        pytest.skip("balloon_cli._native.means is not built, is stale, or BALLOON_NATIVE=0")
+    rng = np.random.default_rng(11)
+    big = rng.integers(0, 256, (200, 300, 3), dtype=np.uint8)
+    frames = [rng.integers(0, 256, (160, 240, 3), dtype=np.uint8), big[20:180, 30:270]]
+    boxes = [(0, 0, 1, 1), (0, 0, 240, 160), (239, 159, 1, 1), (200, 100, 40, 60),
+             *[(int(x), int(y), int(w), int(h)) for x, y, w, h in
+               zip(rng.integers(0, 200, 40), rng.integers(0, 120, 40),
+                   rng.integers(1, 41, 40), rng.integers(1, 41, 40))]]
+    for frame in frames:
+        for board in ("nicla", "lut"):
+            lab = rgb565_to_lab(bgr888_to_rgb565(frame), board)
+            f565 = bgr888_to_rgb565(frame)
+            for x, y, w, h in boxes:
+                want = int(lab[y:y + h, x:x + w, 0].max())
+                assert box_l_max(frame, (x, y, w, h), board, native=native_on) == want
+                assert box_l_max(f565, (x, y, w, h), board, native=native_on) == want
