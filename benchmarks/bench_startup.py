@@ -8,8 +8,7 @@ and the whole-run speed of eval on a 3,000-frame clip of the real frames, start-
 - real frames: the 92 Nicla frames looped into a 3,000-frame mp4v clip (320x240), scored
   with the shipped ``green.toml`` (HQVGA, so every frame is resized): ``balloon eval``'s
   whole run (a fresh process) against OpenCV decoding the same file in a fresh process
-  (``python -c``, imports included), median of 3 alternated runs. Its 0.6 is an aim the
-  README reports as not met: it is printed (met / not met), not gated.
+  (``python -c``, imports included), median of 3 alternated runs (target >= 0.6).
 
 Run: ``.venv/bin/python benchmarks/bench_startup.py`` (or ``python -m benchmarks startup``).
 """
@@ -88,10 +87,10 @@ def main():
             evals.append(_wall([balloon, "eval", str(real), "--profile", "green", "--json"]))
         d, e = statistics.median(decodes), statistics.median(evals)
         ratio = d / e
+        ok &= ratio >= RATIO_TARGET
         print(f"   3,000 real frames (resized to HQVGA, green.toml): eval {e:.2f} s, decode "
-              f"only {d:.2f} s, whole-run ratio {ratio:.2f} (aim >= {RATIO_TARGET}, not "
-              f"gated: README reports it not met): "
-              f"{'met' if ratio >= RATIO_TARGET else 'not met'}")
+              f"only {d:.2f} s, whole-run ratio {ratio:.2f} (target >= {RATIO_TARGET}): "
+              f"{verdict(ratio >= RATIO_TARGET)}")
     return MET if ok else MISSED
 
 
