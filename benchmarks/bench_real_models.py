@@ -116,9 +116,9 @@ class _Counter:
         self._real = detector_module.box_l_max
 
     def __enter__(self):
-        def counted(frame, box, board="nicla"):
+        def counted(frame, box, board="nicla", **kw):
             self.pixels += int(box[2]) * int(box[3])
-            return self._real(frame, box, board)
+            return self._real(frame, box, board, **kw)
         detector_module.box_l_max = counted
         return self
 
