@@ -5,7 +5,8 @@ A KEY is a dotted path into the profile's sections as the file spells them
 VALUE is a TOML value (``2.5``, ``true``, ``"QVGA"``; a bare word is taken as a string).
 ``output.uart=on`` adds the robot link with its defaults, ``output.uart=off`` removes it.
 Colour models are not edited here (``balloon fit`` makes them), except which target is
-``colour.active``. The whole profile is validated before anything is written, and only the
+``colour.active`` and a target's L ceiling (``colour.l_mean_max``, or
+``colour.targets.NAME.l_mean_max``; 0 = off). The whole profile is validated before anything is written, and only the
 sections that changed are rewritten (comments elsewhere survive).
 
 Example:
@@ -27,7 +28,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-#: Sections whose scalar keys `set` may change (colour: only ``active``).
+#: Sections whose scalar keys `set` may change (colour: only ``active`` and ``l_mean_max``).
 EDITABLE = ("profile", "camera", "detector", "tracker", "output")
 
 
@@ -71,11 +72,15 @@ def set_keys(p: profiles.Profile, assignments: Sequence[str]) -> tuple[profiles.
             else:
                 out.pop("uart", None)
             continue
+        if section == "colour" and path[-1] == "l_mean_max" and len(path) in (2, 4):
+            _colour_table(data, path)["l_mean_max"] = parse_value(raw)
+            continue
         if section == "colour":
             if path != ["colour", "active"]:
                 raise ProfileError(f"{'.'.join(path)} cannot be set: colour models come from "
                                    "balloon fit", hint="colour.active=NAME picks the target "
-                                                       "main.py starts with")
+                                                       "main.py starts with; colour.l_mean_max"
+                                                       "=N sets its L ceiling (0 = off)")
             if "targets" not in data.get("colour", {}):
                 raise ProfileError("colour.active needs a profile with several targets",
                                    hint="add one: balloon fit SAMPLES --target NAME -o PROFILE")
@@ -99,6 +104,21 @@ def set_keys(p: profiles.Profile, assignments: Sequence[str]) -> tuple[profiles.
                                hint="valid keys: " + ", ".join(sorted(defaults or table)))
         table[key] = parse_value(raw)
     return profiles.from_dict(data), changed
+
+
+def _colour_table(data: dict[str, Any], path: list[str]) -> dict[str, Any]:
+    """The target table `path` names: ``colour.l_mean_max`` (the only or the active
+    target) or ``colour.targets.NAME.l_mean_max``."""
+    colour = data.get("colour")
+    if colour is None:
+        raise ProfileError("the profile has no colour model yet", hint="fit one: balloon fit")
+    targets = colour.get("targets")
+    if len(path) == 2:
+        return colour if targets is None else targets[colour["active"]]
+    if path[1] != "targets" or targets is None or path[2] not in targets:
+        names = ", ".join(sorted(targets or {})) or "none (one target: colour.l_mean_max)"
+        raise ProfileError(f"unknown key {'.'.join(path)}", hint=f"targets: {names}")
+    return targets[path[2]]
 
 
 def _defaults(section: str, inner: list[str]) -> dict[str, Any]:

@@ -34,7 +34,7 @@ from benchmarks import MET, MISSED, verdict  # noqa: E402
 SIZE_WH = (320, 240)
 # What the code meets on the idle 2-core machine, measured five times each: still 0.67-0.83
 # (README's claim: >= 0.6), moving 0.84-1.13, real 0.74-0.86 (0.38-0.50 before the compiled
-# INTER_AREA shrink and box_l_max), RSS growth +0.0 MiB. Another
+# INTER_AREA shrink and box_l_max, now box_l_stats), RSS growth +0.0 MiB. Another
 # process on the machine takes eval's second core and the ratios drop (0.44, 0.18): the
 # runner prints when that happened (benchmarks/__main__.py).
 STILL_TARGET = 0.6

@@ -67,11 +67,12 @@ def _with(p: P.Profile, **detector) -> P.Profile:
 
 
 def _fitted(label: str, *, bg: float, highlight: int, model: str = "gaussian",
-            ) -> Callable:
+            ceiling: bool = False) -> Callable:
     base = _with(P.Profile.new(label), highlight_min=highlight)
 
     def make(frames):
-        prof = profile_from_frames(base, frames, label=label, background_weight=max(bg, 1.0))
+        prof = profile_from_frames(base, frames, label=label, background_weight=max(bg, 1.0),
+                                   l_ceiling=ceiling)
         if bg == 0:
             prof = prof.with_colour(dataclasses.replace(prof.colour, background=None))
         if model == "mixture":
@@ -79,9 +80,10 @@ def _fitted(label: str, *, bg: float, highlight: int, model: str = "gaussian",
             from balloon_cli.colour.frames import cell_samples
 
             cells = cell_samples(frames, base, label=label)
-            prof = base.with_colour(fit_colour(cells.positive, model="mixture", components=2,
-                                               background=cells.background,
-                                               background_weight=bg).colour)
+            colour = fit_colour(cells.positive, model="mixture", components=2,
+                                background=cells.background, background_weight=bg).colour
+            prof = base.with_colour(dataclasses.replace(
+                colour, l_mean_max=prof.require_colour().l_mean_max))
         return prof
     return make
 
@@ -98,32 +100,34 @@ def rows_for(label: str, by_scene) -> list[tuple[str, str, object]]:
         ("fit from labelled frames, no background", "LOSO", _fitted(label, bg=0, highlight=0)),
         ("  + background weight 1 (fit's default)", "LOSO", _fitted(label, bg=1, highlight=0)),
         ("  + background weight 2.5", "LOSO", _fitted(label, bg=2.5, highlight=0)),
-        ("  + highlight stage 85 = the recipe (shipped)", "LOSO",
+        ("  + highlight stage 85", "LOSO", _fitted(label, bg=2.5, highlight=85)),
+        ("  + L ceiling from the boxes = the recipe (shipped)", "LOSO",
          lambda frames: recipe.make(frames, label)),
-        ("  recipe, highlight 90", "LOSO", _fitted(label, bg=2.5, highlight=90)),
-        ("  recipe, background weight 4", "LOSO", _fitted(label, bg=4, highlight=85)),
+        ("  recipe, highlight 90", "LOSO", _fitted(label, bg=2.5, highlight=90, ceiling=True)),
+        ("  recipe, background weight 4", "LOSO",
+         _fitted(label, bg=4, highlight=85, ceiling=True)),
         ("  recipe with a 2-component mixture", "LOSO",
-         _fitted(label, bg=2.5, highlight=85, model="mixture")),
+         _fitted(label, bg=2.5, highlight=85, model="mixture", ceiling=True)),
     ]
     return out
 
 
 class _Counter:
-    """Counts the pixels the highlight stage reads (wraps the detector's box_l_max)."""
+    """Counts the pixels the highlight stage reads (wraps the detector's box_l_stats)."""
 
     def __init__(self) -> None:
         self.pixels = 0
-        self._real = detector_module.box_l_max
+        self._real = detector_module.box_l_stats
 
     def __enter__(self):
         def counted(frame, box, board="nicla", **kw):
             self.pixels += int(box[2]) * int(box[3])
             return self._real(frame, box, board, **kw)
-        detector_module.box_l_max = counted
+        detector_module.box_l_stats = counted
         return self
 
     def __exit__(self, *exc) -> None:
-        detector_module.box_l_max = self._real
+        detector_module.box_l_stats = self._real
 
 
 def measure(label: str) -> list[Row]:

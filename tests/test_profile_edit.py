@@ -46,7 +46,21 @@ def test_detector_values_and_the_active_target(tmp_path):
     assert new.require_colour("green") == P.load_named("green").colour
 
 
+def test_l_ceiling_of_one_target_or_of_each(green, tmp_path):
+    new = set_file(green, ["colour.l_mean_max=0"])
+    assert new.colour.l_mean_max == 0 and "l_mean_max" not in green.read_text()
+    assert new.colour == P.Colour(**{**P.load_named("green").colour.__dict__, "l_mean_max": 0})
+    path = tmp_path / "b.toml"
+    shutil.copy(REPO / "profiles" / "balloons.toml", path)
+    new = set_file(path, ["colour.targets.purple.l_mean_max=55", "colour.l_mean_max=70"])
+    assert new.require_colour("purple").l_mean_max == 55
+    assert new.require_colour("green").l_mean_max == 70   # the active target
+    assert P.load(path) == new
+
+
 @pytest.mark.parametrize("item,message", [
+    ("colour.l_mean_max=101", "colour.l_mean_max = 101 is invalid"),
+    ("colour.targets.red.l_mean_max=50", "unknown key colour.targets.red.l_mean_max"),
     ("detector.nope=1", "unknown key detector.nope"),
     ("detector.sensitivity=x", "detector.sensitivity = 'x' is invalid: must be a number"),
     ("colour.mean=[1, 2]", "colour.mean cannot be set"),

@@ -34,7 +34,7 @@ def ab_sums_565(const uint16_t[:, ::1] frame, const uint16_t[::1] table,
 
 cdef int _hist_mean(const int64_t* counts, int first, int n) noexcept nogil:
     # The firmware's float32 histogram mean: bin = count * (1/N) in float32, then
-    # avg = fma(value, bin, avg) from the lowest bin up; floor. (As stats._mean_from_counts.)
+    # avg = fma(value, bin, avg) from the lowest bin up; floor. (As stats.histogram_mean.)
     cdef float inv = 1.0 / <float> n
     cdef float a = 0.0
     cdef float b
@@ -350,41 +350,46 @@ cdef inline uint16_t _pixel565(const uint8_t* px, Py_ssize_t bpp) noexcept nogil
     return (px[0] >> 3) | ((px[1] >> 2) << 5) | ((px[2] >> 3) << 11)
 
 
-cdef int _box_l_max(const uint8_t* p0, Py_ssize_t stride, Py_ssize_t h, Py_ssize_t w,
-                    Py_ssize_t bpp, const int8_t* l) noexcept nogil:
+cdef void _box_l_stats(const uint8_t* p0, Py_ssize_t stride, Py_ssize_t h, Py_ssize_t w,
+                       Py_ssize_t bpp, const int8_t* l, int* l_max, int* l_mean) noexcept nogil:
+    cdef int64_t counts[256]
     cdef Py_ssize_t y, x
     cdef const uint8_t* px
-    cdef int best = -128, v
+    cdef int best = 0, v
+    memset(counts, 0, sizeof(counts))
     for y in range(h):
         px = p0 + y * stride
         for x in range(w):
-            v = l[_pixel565(px, bpp)]
+            v = l[_pixel565(px, bpp)]  # 0..100
+            counts[v] += 1
             if v > best:
                 best = v
             px += bpp
-    return best
+    l_max[0] = best
+    l_mean[0] = _hist_mean(counts, 0, <int> (h * w))
 
 
-def box_l_max(frame, int x, int y, int w, int h, const int8_t[::1] l_table):
-    """The largest L of the pixels of box (x, y, w, h), which lies inside `frame` and is
-    not empty: (H, W, 3) uint8 BGR or (H, W) uint16 RGB565 whose pixels are packed along
-    a row (rows may be apart: a view). `l_table` is the board's L of every RGB565 value
-    (``imlib.lab.l_table``)."""
+def box_l_stats(frame, int x, int y, int w, int h, const int8_t[::1] l_table):
+    """(l_max, l_mean) of the pixels of box (x, y, w, h), as the firmware's
+    ``get_statistics(roi=box)`` gives them: the largest L, and the float32 histogram mean
+    (floored). The box lies inside `frame` and is not empty; `frame` is (H, W, 3) uint8
+    BGR or (H, W) uint16 RGB565 whose pixels are packed along a row (rows may be apart: a
+    view). `l_table` is the board's L of every RGB565 value (``imlib.lab.l_table``)."""
     cdef const uint8_t[:, :, :] bgr
     cdef const uint16_t[:, :] f565
     cdef const uint8_t* p0
     cdef Py_ssize_t stride, bpp
-    cdef int m
+    cdef int m, mean
     if frame.ndim == 3:
         bgr = frame
         if bgr.strides[1] != 3 or bgr.strides[2] != 1:
-            raise ValueError("box_l_max: the pixels of a row are not packed")
+            raise ValueError("box_l_stats: the pixels of a row are not packed")
         p0, stride, bpp = &bgr[y, x, 0], bgr.strides[0], 3
     else:
         f565 = frame
         if f565.strides[1] != 2:
-            raise ValueError("box_l_max: the pixels of a row are not packed")
+            raise ValueError("box_l_stats: the pixels of a row are not packed")
         p0, stride, bpp = <const uint8_t*> &f565[y, x], f565.strides[0], 2
     with nogil:
-        m = _box_l_max(p0, stride, h, w, bpp, &l_table[0])
-    return m
+        _box_l_stats(p0, stride, h, w, bpp, &l_table[0], &m, &mean)
+    return m, mean

@@ -50,6 +50,10 @@ def fit(
     holdout_every: int = typer.Option(0, "--holdout-every", min=0,
                                       help="Leave every n-th labelled frame out (for "
                                            "held-out scoring) [default: use all]."),
+    l_ceiling: bool = typer.Option(False, "--l-ceiling",
+                                   help="Also set the target's l_mean_max from the --boxes: "
+                                        "the 95th percentile of the boxes' mean L + 5 (bright "
+                                        "walls and windows are rejected)."),
     target: str = typer.Option(None, "--target", help="Add or replace this colour target of "
                                                       "the profile (one profile may hold "
                                                       "several, e.g. green and purple) "
@@ -81,7 +85,7 @@ def fit(
                        plot=plot, model=model, components=components,
                        background=background or [], background_weight=background_weight,
                        frames=frames, boxes=boxes, label=label, holdout_every=holdout_every,
-                       strict=strict, target=target)
+                       strict=strict, target=target, l_ceiling=l_ceiling)
     data = report.to_dict()
     for w in report.warnings:
         console.warn(w.message)
@@ -123,6 +127,9 @@ def fit(
         table.add_row("background", f"{bg['components']} component(s) from {bg['n_samples']} "
                                     f"samples, weight {bg['weight']:g}; "
                                     f"{(bg['pass_share'] or 0) * 100:.1f}% of them still pass")
+    if l_ceiling:
+        table.add_row("L ceiling", f"l_mean_max = {data['l_mean_max']} (the chosen blob's "
+                                   f"box may have a mean L of at most this)")
     if data["plot"]:
         table.add_row("plot", data["plot"])
     console.out.print(table)

@@ -96,6 +96,7 @@ class FitReport:
             "bic": None if self.mixture is None else
             {str(k): v for k, v in self.mixture.bic.items()},
             "frames": self.frames,
+            "l_mean_max": colour.l_mean_max,
             "warnings": [{"code": w.code, "message": w.message} for w in self.warnings],
             "background": None if colour.background is None else {
                 "weight": colour.background.weight,
@@ -114,6 +115,8 @@ class Gathered:
     background_sources: tuple[profiles.Source, ...]
     #: camera frames the samples came from, when known (see :func:`count_frames`).
     frames: int | None
+    #: the colour's ``l_mean_max`` fitted from the labelled boxes (``l_ceiling``), else None.
+    l_mean_max: int | None = None
 
 
 def count_frames(samples: SampleSet, paths: Sequence[str | os.PathLike[str]]) -> int | None:
@@ -158,10 +161,11 @@ def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
            background: Sequence[str | os.PathLike[str]] = (),
            frames: str | os.PathLike[str] | None = None,
            boxes: str | os.PathLike[str] | None = None, label: str = "green",
-           holdout_every: int = 0) -> Gathered:
+           holdout_every: int = 0, l_ceiling: bool = False) -> Gathered:
     """Read the samples: sample files, and/or the grid cells of labelled frames (cells inside
     `label` boxes are positives, cells touching none are background, at `base`'s grid and
-    frame size), plus background sample files.
+    frame size), plus background sample files; with `l_ceiling`, the L ceiling of the
+    labelled boxes (:func:`balloon_cli.colour.frames.l_mean_ceiling`).
 
     Raises:
         SampleError, FitError, TruthError, VideoError.
@@ -169,6 +173,10 @@ def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
     bg_ab = None
     bg_sources: list[profiles.Source] = []
     n_frames: int | None = None
+    ceiling: int | None = None
+    if l_ceiling and frames is None:
+        raise FitError("--l-ceiling needs labelled frames",
+                       hint="balloon fit --frames DIR --boxes labels.csv --l-ceiling")
     if frames is not None:
         from balloon_cli.truth.boxes import load_boxes, load_frames, split_names
 
@@ -176,6 +184,10 @@ def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
         keep, _ = split_names(table.names(), holdout_every)
         stills = load_frames(frames, table, keep)
         cells = label_cells(stills, base, label)
+        if l_ceiling:
+            from balloon_cli.colour.frames import l_mean_ceiling
+
+            ceiling = l_mean_ceiling(stills, base, label=label)
         box_src = (Path(os.fspath(boxes)).name, table.sha256)  # type: ignore[arg-type]
         samples = SampleSet(ab=cells.positive, sources=(box_src,), format="frames",
                             lines_skipped=0, skipped_examples=())
@@ -197,7 +209,7 @@ def gather(paths: Sequence[str | os.PathLike[str]], base: profiles.Profile, *,
         bgs = read_samples(background)
         bg_ab = bgs.ab if bg_ab is None else np.vstack([bg_ab, bgs.ab])
         bg_sources.extend(profiles.Source(file=f, sha256=h) for f, h in bgs.sources)
-    return Gathered(samples, bg_ab, tuple(bg_sources), n_frames)
+    return Gathered(samples, bg_ab, tuple(bg_sources), n_frames, ceiling)
 
 
 @dataclass(frozen=True, eq=False)
@@ -280,7 +292,8 @@ def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
                         label: str = "green", epsilon: float | None = None,
                         background_weight: float = DEFAULT_BACKGROUND_WEIGHT,
                         background_components: int | None = 1, seed: int = 0,
-                        sources: Sequence[profiles.Source] = ()) -> profiles.Profile:
+                        sources: Sequence[profiles.Source] = (),
+                        l_ceiling: bool = False) -> profiles.Profile:
     """`base` with the colour model fitted from labelled frames, as ``balloon fit --frames
     DIR --boxes FILE`` fits it (cells inside `label` boxes are the colour, cells touching
     none its background; `base`'s grid and frame size), without reading or writing files.
@@ -288,6 +301,8 @@ def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
     Args:
         frames: :class:`balloon_cli.truth.boxes.LabelledFrame` objects.
         sources: recorded as the colour's and the background's sources (the boxes file).
+        l_ceiling: also set the colour's ``l_mean_max`` from the `label` boxes
+            (:func:`balloon_cli.colour.frames.l_mean_ceiling`), as ``--l-ceiling`` does.
 
     Raises:
         FitError: too few cells inside `label` boxes.
@@ -297,7 +312,13 @@ def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
                         background_weight=background_weight,
                         background_components=background_components, seed=seed,
                         sources=sources, background_sources=sources)
-    return base.with_colour(fitted.colour)
+    colour = fitted.colour
+    if l_ceiling:
+        from balloon_cli.colour.frames import l_mean_ceiling
+
+        colour = dataclasses.replace(colour, l_mean_max=l_mean_ceiling(frames, base,
+                                                                       label=label))
+    return base.with_colour(colour)
 
 
 def fit_target(paths: Sequence[str | os.PathLike[str]], output: str | None, *,
@@ -318,7 +339,7 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
               frames: str | os.PathLike[str] | None = None,
               boxes: str | os.PathLike[str] | None = None, label: str = "green",
               holdout_every: int = 0, seed: int = 0, strict: bool = False,
-              target: str | None = None) -> FitReport:
+              target: str | None = None, l_ceiling: bool = False) -> FitReport:
     """Read sample files (or labelled frames), fit a colour model and write it into a profile.
 
     Steps: :func:`gather` the samples, :func:`fit_colour`, check the fit
@@ -336,6 +357,8 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
         strict: a warning of the checks is an error: nothing is written.
         target: the colour target to add or replace (a profile may hold several, e.g.
             green and purple); None replaces the active one.
+        l_ceiling: also set the target's ``l_mean_max`` from the labelled boxes (needs
+            `frames`).
         epsilon, robust, model, components, background_weight, background_components, seed:
             see :func:`fit_colour`; background: sample files of what must not match.
 
@@ -360,7 +383,8 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
     else:
         base = profiles.Profile.new(name or path.stem)
     got = gather(paths, base, background=background, frames=frames, boxes=boxes, label=label,
-                 holdout_every=holdout_every)
+                 holdout_every=holdout_every, l_ceiling=l_ceiling)
+
     samples, bg_ab = got.samples, got.background
     fitted = fit_colour(samples.ab, epsilon=epsilon, robust=robust, model=model,
                         components=components, background=bg_ab,
@@ -369,6 +393,8 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
                         sources=[profiles.Source(file=f, sha256=h) for f, h in samples.sources],
                         background_sources=got.background_sources)
     fit, colour = fitted.fit, fitted.colour
+    if got.l_mean_max is not None:
+        colour = dataclasses.replace(colour, l_mean_max=got.l_mean_max)
     new = base.with_colour(colour, target)
     threshold = new.detector.threshold
     from balloon_cli.colour.checks import check_fit

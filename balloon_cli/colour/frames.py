@@ -63,3 +63,54 @@ def cell_samples(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
                     bg.append(grid[r][c])
     return CellSamples(np.asarray(pos, dtype=np.float64).reshape(-1, 2),
                        np.asarray(bg, dtype=np.float64).reshape(-1, 2), len(frames))
+
+
+#: :func:`l_mean_ceiling`'s rule: this percentile of the target boxes' mean L, plus the margin.
+CEILING_PERCENTILE = 95
+CEILING_MARGIN = 5
+
+
+def box_l_means(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
+                label: str = DEFAULT_LABEL, board: str = "nicla") -> NDArray[np.int64]:
+    """The camera's ``get_statistics(roi=box).l_mean()`` of every `label` box of `frames`,
+    each box mapped onto the frame at the profile's resolution (outward to whole pixels)."""
+    import math
+
+    from balloon_cli.pipeline.measure import box_l_stats, sensor_frame
+
+    width, height = profile.camera.resolution_wh
+    rows, cols = profile.detector.grid_rows, profile.detector.grid_cols
+    out: list[int] = []
+    for fr in frames:
+        targets = [b for b in fr.boxes if b.label == label]
+        if not targets:
+            continue
+        sensor, _ = sensor_frame(fr.frame, (width, height), (rows, cols))
+        sx, sy = fr.size_wh[0] / width, fr.size_wh[1] / height
+        for b in targets:
+            x0, y0 = max(0, math.floor(b.x / sx)), max(0, math.floor(b.y / sy))
+            x1 = min(width, math.ceil((b.x + b.w) / sx))
+            y1 = min(height, math.ceil((b.y + b.h) / sy))
+            if x1 > x0 and y1 > y0:
+                out.append(box_l_stats(sensor, (x0, y0, x1 - x0, y1 - y0), board)[1])
+    return np.asarray(out, dtype=np.int64)
+
+
+def l_mean_ceiling(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
+                   label: str = DEFAULT_LABEL, board: str = "nicla") -> int:
+    """A colour target's ``l_mean_max`` fitted to a venue: the :data:`CEILING_PERCENTILE` th
+    percentile of the mean L of the labelled `label` boxes, plus :data:`CEILING_MARGIN`,
+    rounded up (at most 100). Foil is darker than the bright patches this rejects, and
+    how dark depends on the venue's light, so the ceiling comes from the venue's frames.
+
+    Raises:
+        FitError: no `label` box in `frames`.
+    """
+    means = box_l_means(frames, profile, label=label, board=board)
+    if means.size == 0:
+        from balloon_cli.errors import FitError
+
+        raise FitError(f"no {label!r} boxes in the {len(frames)} frames: cannot set the "
+                       f"L ceiling", hint="check --label and the boxes file")
+    value = float(np.percentile(means, CEILING_PERCENTILE)) + CEILING_MARGIN
+    return int(min(100, np.ceil(value)))

@@ -105,7 +105,7 @@ def record(profile: Profile, frames: Iterable[np.ndarray]) -> Recording:
     """
     from balloon_cli.firmware.monitor import frame_line_body
     from balloon_cli.pipeline import Detector
-    from balloon_cli.pipeline.measure import MaskBlobs, box_l_max, sensor_frame
+    from balloon_cli.pipeline.measure import MaskBlobs, box_l_stats, sensor_frame
 
     det = Detector(profile)
     p = det.params
@@ -120,9 +120,9 @@ def record(profile: Profile, frames: Iterable[np.ndarray]) -> Recording:
         r = det.step(None, n, measured=measured)
         key = ";".join(sorted(f"{c * cw},{r_ * ch}" for r_, c in r.filled))
         _, tuples = blobber.blobs_and_tuples(r.filled)
-        lmax = {f"{t[0]},{t[1]},{t[2]},{t[3]}": box_l_max(sensor, t) for t in tuples}
+        lbox = {f"{t[0]},{t[1]},{t[2]},{t[3]}": list(box_l_stats(sensor, t)) for t in tuples}
         lines.append(json.dumps({"cell": [cw, ch], "means": _ints(measured.means),
-                                 "blobs": {key: [list(t) for t in tuples]}, "lmax": lmax},
+                                 "blobs": {key: [list(t) for t in tuples]}, "lbox": lbox},
                                 separators=(",", ":")))
         b = r.blob
         bodies.append(frame_line_body(n, None, r.tracking, r.track_x, r.track_y, r.radius,
@@ -148,7 +148,7 @@ def record_rois(frames: Iterable[np.ndarray], rois: Sequence[Sequence[int]],
         for roi in rois:
             st = statistics(lab, tuple(int(v) for v in roi))
             means[f"{roi[0]},{roi[1]},{roi[2]},{roi[3]}"] = [st.a_mean, st.b_mean]
-        lines.append(json.dumps({"cell": [0, 0], "means": [], "blobs": {}, "lmax": {},
+        lines.append(json.dumps({"cell": [0, 0], "means": [], "blobs": {}, "lbox": {},
                                  "rois": means}, separators=(",", ":")))
     return Recording(tuple(lines), ())
 

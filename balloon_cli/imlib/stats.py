@@ -306,8 +306,14 @@ def _ab_sums(ab: NDArray[np.uint8], rows: int, cols: int, ch: int, cw: int) -> N
     return np.add.reduceat(rowsum, np.arange(0, cols * cw, cw), axis=1, dtype=np.int64)
 
 
-def _mean_from_counts(counts: NDArray[np.int64], first: int, n: int) -> int:
-    """The firmware's float32 mean of one histogram (fused multiply-add from the lowest bin)."""
+def histogram_mean(counts: NDArray[np.int64], first: int, n: int) -> int:
+    """The firmware's float32 mean of one histogram (fused multiply-add from the lowest bin).
+
+    Args:
+        counts: pixels per bin; bin i holds the value ``i + first``.
+        first: the value of bin 0 (-128 for A and B, 0 for L).
+        n: the pixel count (the sum of `counts`).
+    """
     nz = np.flatnonzero(counts)
     cnts = counts[nz].tolist()
     values = (nz + first).tolist()
@@ -334,7 +340,7 @@ def _ab_means(ab: NDArray[np.uint8], rows: int, cols: int, ch: int, cw: int) -> 
     def mean(r: int, c: int, k: int) -> int:
         block = ab[r * ch : (r + 1) * ch, c * cw : (c + 1) * cw, k]
         # byte value = bin index (A/B + 128)
-        return _mean_from_counts(np.bincount(block.reshape(-1), minlength=256), -128, n)
+        return histogram_mean(np.bincount(block.reshape(-1), minlength=256), -128, n)
 
     def many(rr: NDArray[np.int64], cc: NDArray[np.int64], kk: NDArray[np.int64]) -> NDArray[np.int64]:
         blocks = ab.reshape(rows, ch, cols, cw, 2)[rr, :, cc, :, kk].reshape(rr.size, n).astype(np.int64) - 128
@@ -478,7 +484,7 @@ def ab_cell_means_rgb565(block_rgb565: NDArray[np.uint16], board: str = "nicla")
     for k, total in enumerate(pairs.sum(axis=0, dtype=np.int64).tolist()):
         q, rem = divmod(total - 128 * n, n)
         if rem == 0 or (n > _RISKY_ONLY_EXACT_N and min(rem, n - rem) <= _risky_distance(n)):
-            q = _mean_from_counts(np.bincount(pairs[:, k], minlength=256), -128, n)
+            q = histogram_mean(np.bincount(pairs[:, k], minlength=256), -128, n)
         means.append(int(q))
     return means[0], means[1]
 

@@ -8,7 +8,7 @@ from typing import Any, NamedTuple
 
 from numpy.typing import NDArray
 
-from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, box_l_max, sensor_frame
+from balloon_cli.pipeline.measure import CellMeans, MaskBlobs, box_l_stats, sensor_frame
 from balloon_cli.pipeline.decisions import Kernels, choose_kernels
 from balloon_cli.pipeline.float32 import float32_modules, to_float32, to_float64
 from balloon_cli.pipeline.params import params_from_profile
@@ -29,7 +29,8 @@ class Measured(NamedTuple):
     #: the input's (width, height) when it was resized, else None.
     resized_from: tuple[int, int] | None
     #: the frame at the profile's resolution (BGR or RGB565), kept only when the profile's
-    #: second stage reads pixels of the chosen blob's box (``highlight_min`` > 0), else None.
+    #: second stage reads pixels of the chosen blob's box (``highlight_min`` or
+    #: ``l_mean_max`` > 0), else None.
     sensor: NDArray[Any] | None = None
 
 
@@ -140,7 +141,7 @@ class Detector:
         sensor, resized = sensor_frame(frame, self.resolution_wh, (p["grid_rows"], p["grid_cols"]),
                                        native=self.kernels.native)
         return Measured(self._means(sensor), resized,
-                        sensor if p["highlight_min"] > 0 else None)
+                        sensor if p["highlight_min"] > 0 or p["l_mean_max"] > 0 else None)
 
     def step(self, frame: NDArray[Any] | None, index: int | None = None, *,
              measured: Measured | None = None) -> FrameResult:
@@ -178,8 +179,8 @@ class Detector:
         if sensor is not None:
             board, native = self._board, self.kernels.native
 
-            def highlight(blob: Sequence[int]) -> int:
-                return box_l_max(sensor, blob, board, native=native)
+            def highlight(blob: Sequence[int]) -> tuple[int, int]:
+                return box_l_stats(sensor, blob, board, native=native)
         self.state, (i, score, tx, ty, radius) = self._mods.frame.decide_frame(
             self.confidence, self.state, tuples, d, highlight)
         if self.float32:

@@ -20,7 +20,7 @@ from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, at_least, plain_blob, find_blobs
 from balloon_cli.imlib.lab import l_table
-from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means
+from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means, histogram_mean
 from balloon_cli.pipeline.resize import area_resize
 
 #: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
@@ -96,20 +96,21 @@ def bgr_to_rgb565(frame_bgr: NDArray[np.uint8]) -> NDArray[np.uint16]:
     return x[..., 0] | x[..., 1] | x[..., 2]
 
 
-def box_l_max(frame: NDArray[Any], box: Sequence[int], board: str = "nicla", *,
-              native: bool = True) -> int:
-    """The camera's ``get_statistics(roi=box).l_max()`` of a frame at the profile's size.
+def box_l_stats(frame: NDArray[Any], box: Sequence[int], board: str = "nicla", *,
+                native: bool = True) -> tuple[int, int]:
+    """The camera's ``get_statistics(roi=box)`` ``l_max()`` and ``l_mean()`` of a frame at
+    the profile's size: what the second stage reads of a candidate blob's box.
 
     Args:
         frame: (H, W, 3) uint8 BGR or (H, W) uint16 RGB565, as :func:`sensor_frame` returns.
         box: (x, y, w, h) inside the frame (a blob's bounding box).
         board: LAB variant.
-        native: use the compiled kernel when it is built (the same value, read in
+        native: use the compiled kernel when it is built (the same values, read in
             place: no crop, conversion or gathered copy).
 
     Returns:
-        The largest L (0..100) of the box's pixels: the firmware's L histogram maximum,
-        which is the largest L of any pixel.
+        (the largest L of the box's pixels (0..100), the firmware's float32 histogram mean
+        of their L, floored: :func:`balloon_cli.imlib.stats.histogram_mean`).
     """
     x, y, w, h = (int(v) for v in box[:4])
     kernel = _native("means") if native else None
@@ -117,10 +118,13 @@ def box_l_max(frame: NDArray[Any], box: Sequence[int], board: str = "nicla", *,
             and x + w <= frame.shape[1] and y + h <= frame.shape[0] \
             and frame.strides[1] == frame.itemsize * (3 if frame.ndim == 3 else 1) \
             and frame.strides[-1] == frame.itemsize:
-        return int(kernel.box_l_max(frame, x, y, w, h, l_table(board)))
+        l_max, l_mean = kernel.box_l_stats(frame, x, y, w, h, l_table(board))
+        return int(l_max), int(l_mean)
     crop = frame[y:y + h, x:x + w]
     rgb565 = crop if crop.ndim == 2 else bgr_to_rgb565(crop)
-    return int(l_table(board)[rgb565].max())
+    values = l_table(board)[rgb565].reshape(-1)
+    counts = np.bincount(values.astype(np.intp), minlength=101)
+    return int(values.max()), histogram_mean(counts, 0, int(values.size))
 
 
 class CellMeans:

@@ -17,7 +17,7 @@ PARAM_KEYS = (
     "mean", "precision", "threshold", "decay",
     "close", "open", "pixels_threshold", "area_threshold", "merge", "margin",
     "aspect_min", "aspect_max", "solidity_min", "elongation_max",
-    "near_radius", "near_boost", "lock_boost", "highlight_min",
+    "near_radius", "near_boost", "lock_boost", "highlight_min", "l_mean_max",
     "dt", "q", "r", "vel_alpha", "vel_decay", "pos_smooth_alpha", "max_cov_trace",
 )
 #: Keys appended after :data:`PARAM_KEYS` when the colour model is not the plain gaussian
@@ -86,6 +86,7 @@ def params_from_profile(profile: Profile, target: str | int | None = None) -> di
         "lock_boost": bool(det.lock_boost),
         # The seed has no second stage: legacy = true never checks highlights.
         "highlight_min": 0 if legacy else int(det.highlight_min),
+        "l_mean_max": 0 if legacy else int(colour.l_mean_max),
         "dt": float(trk.dt),
         "q": float(trk.q),
         "r": float(trk.r),

@@ -145,6 +145,13 @@ class Colour:
             inv(covariance + epsilon*I) (``precision_given = true`` in the file): what
             ``balloon profile import`` stores from a script that holds only P. Plain
             gaussian models only; covariance is then inv(P), for plots and checks.
+        l_mean_max: the second stage's L ceiling for this target (0 = off): the chosen
+            blob's box must have a mean L (``get_statistics(roi=box).l_mean()``) of at
+            most this. Foil mirrors its darker surroundings over most of its surface; the
+            bright windows, ceilings and curtains whose washed-out colour can pass the
+            model are bright all over. ``balloon fit --frames --boxes --l-ceiling`` sets it
+            from the labelled boxes (:func:`balloon_cli.colour.frames.l_mean_ceiling`): how
+            dark foil looks depends on the venue's light. Ignored under legacy = true.
     """
 
     mean: tuple[float, float]
@@ -156,9 +163,11 @@ class Colour:
     components: tuple[Component, ...] = ()
     background: Background | None = None
     given_precision: Matrix2 | None = None
+    l_mean_max: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "mean", _pair("colour.mean", self.mean))
+        check_number("colour.l_mean_max", self.l_mean_max, lo=0, hi=100, integer=True)
         cov = _check_covariance("colour.covariance", self.covariance, None)
         object.__setattr__(self, "covariance", cov)
         check_number("colour.epsilon", self.epsilon, lo=0)

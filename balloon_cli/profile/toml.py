@@ -190,6 +190,8 @@ def _colour_dict(c: Colour) -> dict[str, Any]:
     }
     if c.given_precision is not None:
         out["precision_given"] = True
+    if c.l_mean_max:  # 0 (off) is not written, so older files stay as they are
+        out["l_mean_max"] = c.l_mean_max
     if c.sources:
         out["sources"] = [dataclasses.asdict(s) for s in c.sources]
     if c.components:

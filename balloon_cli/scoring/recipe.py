@@ -3,13 +3,14 @@
 The recipe (chosen by leaving one scene out on the 92 labelled real frames, see the README's
 "Results on real Nicla Vision frames"): fit the colour model from the grid cells inside the
 target's boxes on labelled frames of the venue, with a background model of every cell that
-touches no target box at weight :data:`BACKGROUND_WEIGHT`, and turn on the highlight stage
-at L >= :data:`HIGHLIGHT_MIN`. Every other detector and tracker setting is the seed's.
-On the command line that is::
+touches no target box at weight :data:`BACKGROUND_WEIGHT`; turn on the highlight stage at
+L >= :data:`HIGHLIGHT_MIN`, and set the target's L ceiling from its boxes
+(:func:`balloon_cli.colour.frames.l_mean_ceiling`). Every other detector and tracker setting
+is the seed's. On the command line that is::
 
     cp profiles/green.toml profiles/myvenue.toml      # highlight_min = 85 comes with it
     balloon fit --frames FRAMES --boxes labels.csv --label green \\
-        --background-weight 2.5 -o myvenue
+        --background-weight 2.5 --l-ceiling -o myvenue
 
 ``python -m balloon_cli.scoring.recipe --write`` remakes ``profiles/green.toml``,
 ``profiles/purple.toml`` and ``profiles/balloons.toml`` (both targets, the UART packet on)
@@ -52,7 +53,8 @@ def make(frames: Sequence[LabelledFrame], label: str, name: str | None = None,
          sources: Sequence[profiles.Source] = ()) -> profiles.Profile:
     """The recipe's profile for `label` from labelled frames (no I/O)."""
     return profile_from_frames(base_profile(name or label), frames, label=label,
-                               background_weight=BACKGROUND_WEIGHT, sources=sources)
+                               background_weight=BACKGROUND_WEIGHT, sources=sources,
+                               l_ceiling=True)
 
 
 def make_targets(frames: Sequence[LabelledFrame], labels: Sequence[str], name: str,
@@ -68,9 +70,10 @@ def make_targets(frames: Sequence[LabelledFrame], labels: Sequence[str], name: s
 def header(labels: Sequence[str]) -> str:
     """The comment the shipped profile starts with: how it was made."""
     label = labels[0] if len(labels) == 1 else "/".join(labels)
-    fit = (f"# --label {label} --background-weight {BACKGROUND_WEIGHT:g})\n" if len(labels) == 1
-           else f"# --label L --background-weight {BACKGROUND_WEIGHT:g} --target L for L in "
-                f"{', '.join(labels)}; [output.uart] on)\n")
+    fit = (f"# --label {label} --background-weight {BACKGROUND_WEIGHT:g} --l-ceiling)\n"
+           if len(labels) == 1
+           else f"# --label L --background-weight {BACKGROUND_WEIGHT:g} --l-ceiling --target L "
+                f"for L in {', '.join(labels)}; [output.uart] on)\n")
     return (f"# The recommended {label} profile, made by `python -m balloon_cli.scoring.recipe "
             f"--write`:\n"
             f"# the colour model fitted from the cells of every '{label}' box of the 92 "

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from balloon_cli import profile as profiles
-from balloon_cli.colour.frames import cell_samples
+from balloon_cli.colour.frames import box_l_means, cell_samples, l_mean_ceiling
 from balloon_cli.errors import BalloonError
 from balloon_cli.fsio import atomic_write_bytes, atomic_write_text
 from balloon_cli.scoring.space import (DEFAULT_SPACE, OBJECTIVES, PARAMETERS, SPLITS,
@@ -121,6 +121,9 @@ class Dataset:
     objective: str
     seed: int
     split: str = "interleaved"
+    #: the L ceiling a refitted colour gets: fitted from the tuning frames' boxes when the
+    #: base profile's colour has one (``l_mean_max`` > 0), else 0 (off).
+    ceiling: int = 0
 
     def scene_names(self) -> list[str]:
         """Every scene, in the order first seen (stills, then videos)."""
@@ -139,6 +142,15 @@ def _cells(frames: Sequence[LabelledFrame], base: profiles.Profile, label: str
         return np.empty((0, 2)), np.empty((0, 2))
     cells = cell_samples(frames, base, label=label)
     return cells.positive, cells.background
+
+
+def _ceiling(frames: Sequence[LabelledFrame], base: profiles.Profile, label: str) -> int:
+    """The tuning frames' L ceiling (see :attr:`Dataset.ceiling`)."""
+    if base.require_colour().l_mean_max <= 0:
+        return 0
+    if box_l_means(frames, base, label=label).size == 0:
+        return base.require_colour().l_mean_max
+    return l_mean_ceiling(frames, base, label=label)
 
 
 def load_dataset(sources: Sequence[str | os.PathLike[str]],
@@ -188,9 +200,10 @@ def load_dataset(sources: Sequence[str | os.PathLike[str]],
         else:
             videos.append(VideoSet(os.fspath(src), os.fspath(truth),
                                    "train" if split == "scene" else "blocks"))
-    pos, bg = _cells([f for st in stills for f in st.train], base, label)
+    tuning = [f for st in stills for f in st.train]
+    pos, bg = _cells(tuning, base, label)
     return Dataset(base, tuple(stills), tuple(videos), pos, bg, label, repeats, holdout_every,
-                   objective, seed, split)
+                   objective, seed, split, _ceiling(tuning, base, label))
 
 
 def fold(data: Dataset, scene: str) -> Dataset:
@@ -204,9 +217,10 @@ def fold(data: Dataset, scene: str) -> Dataset:
             tuple(f for f in every if st.scene_of.get(f.name) == scene), st.scene_of))
     videos = tuple(dataclasses.replace(v, part="held" if v.scene == scene else "train")
                    for v in data.videos)
-    pos, bg = _cells([f for st in stills for f in st.train], data.base, data.label)
+    tuning = [f for st in stills for f in st.train]
+    pos, bg = _cells(tuning, data.base, data.label)
     return dataclasses.replace(data, stills=tuple(stills), videos=videos, positive=pos,
-                               background=bg)
+                               background=bg, ceiling=_ceiling(tuning, data.base, data.label))
 
 
 # ------------------------------------------------------------------------- one trial
@@ -277,7 +291,7 @@ def _background(ab: np.ndarray, seed: int) -> Any:
 def trial_profile(data: Dataset, point: dict[str, float]) -> profiles.Profile:
     """The base profile with `point` applied; the colour model is refitted from the tuning
     frames' cells when the point names ``components``, ``epsilon`` or ``bg_weight`` and the
-    dataset has still frames."""
+    dataset has still frames (with the tuning frames' L ceiling, :attr:`Dataset.ceiling`)."""
     from balloon_cli.colour.mixture import mixture_colour, with_background_weight
 
     base = data.base
@@ -297,8 +311,9 @@ def trial_profile(data: Dataset, point: dict[str, float]) -> profiles.Profile:
         if weight > 0 and data.background.shape[0] >= 3:
             k = min(k, profiles.MAX_TOTAL_COMPONENTS - 1)
             bg = dataclasses.replace(_background(data.background, data.seed), weight=weight)
-        colour = mixture_colour(data.positive, _mixture(data.positive, k, data.seed),
-                                epsilon=eps, background=bg)
+        colour = dataclasses.replace(
+            mixture_colour(data.positive, _mixture(data.positive, k, data.seed),
+                           epsilon=eps, background=bg), l_mean_max=data.ceiling)
     elif refit:  # no frames to refit from: apply what applies to the existing model
         if "epsilon" in point:
             colour = dataclasses.replace(colour, epsilon=float(point["epsilon"]))

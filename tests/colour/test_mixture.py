@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -289,6 +290,30 @@ def test_cli_fit_from_frames_and_boxes(cli, stills, tmp_path, monkeypatch):
     table = load_boxes(boxes)
     score = score_stills(load_frames(frames, table), p)
     assert score.hits == 6 and score.false_locks == 0
+    assert p.colour.l_mean_max == 0 and "l_mean_max" not in \
+        (tmp_path / "profiles" / "green.toml").read_text()
+
+
+def test_cli_fit_l_ceiling_from_the_boxes(cli, stills, tmp_path, monkeypatch):
+    """--l-ceiling: the 95th percentile of the boxes' firmware mean L, + 5, rounded up,
+    written into [colour] (the rest of the profile kept); refused without frames."""
+    from balloon_cli.colour.frames import box_l_means
+    from balloon_cli.truth.boxes import load_boxes, load_frames
+
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = stills
+    r = cli("fit", "--frames", frames, "--boxes", boxes, "--l-ceiling", "--json")
+    assert r.exit_code == 0, r.stderr
+    p = P.load(tmp_path / "profiles" / "green.toml")
+    means = box_l_means(load_frames(frames, load_boxes(boxes)), p)
+    assert means.size > 5
+    want = math.ceil(np.percentile(means, 95) + 5)
+    assert p.colour.l_mean_max == want == json.loads(r.stdout)["l_mean_max"]
+    assert f"l_mean_max = {want}" in (tmp_path / "profiles" / "green.toml").read_text()
+    write_csv(tmp_path / "green.csv", _two_clusters())
+    r = cli("fit", tmp_path / "green.csv", "--l-ceiling", "-o", "other")
+    assert r.exit_code == 1 and "--l-ceiling needs labelled frames" in r.stderr
+    assert not (tmp_path / "profiles" / "other.toml").exists()
 
 
 # ------------------------------------------------------------------------- on the camera

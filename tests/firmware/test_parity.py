@@ -142,6 +142,25 @@ def test_sim_matches_eval_on_real_nicla_frames_with_the_highlight_stage(shared_d
     assert len(frames) == 92 and sum(f.box is not None for f in frames) > 20
 
 
+@pytest.mark.shared_data
+def test_sim_matches_eval_on_real_nicla_frames_with_the_l_ceiling(shared_data):
+    """profiles/purple.toml (highlight 85, l_mean_max fitted): the camera's
+    get_statistics(roi=box).l_mean() and the host's box_l_stats reject the same bright
+    candidates; without the ceiling some frames choose otherwise."""
+    from balloon_cli import profile as profiles
+
+    video = shared_data / "nicla_frames"
+    profile = profiles.load_named("purple")
+    assert profile.require_colour().l_mean_max > 0
+    lines, loop = sim_lines(profile, video, SETUP + 92)
+    frames = assert_parity(profile, video, lines, loop)
+    assert len(frames) == 92
+    off = profile.with_colour(dataclasses.replace(profile.require_colour(), l_mean_max=0))
+    without = host_bodies(off, video, loop)
+    changed = sum(camera_body(line) != body for line, body in zip(lines, without))
+    assert changed >= 5, changed
+
+
 def _flash_then_monitor(profile, video, uid, frames):
     url = f"emu://nicla?video={video}&fps={FPS:g}&keep=1&uid={uid}"
     result = flash(profile, port=url)

@@ -13,9 +13,9 @@ from balloon_cli._native import native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.lab import bgr888_to_rgb565, rgb565_to_lab
 from balloon_cli.imlib.morph import close, open_
-from balloon_cli.imlib.stats import grid_means
+from balloon_cli.imlib.stats import grid_means, statistics
 from balloon_cli.pipeline.measure import (CellMeans, MaskBlobs, _build_mask_cv2, bgr_to_rgb565,
-                                          box_l_max,
+                                          box_l_stats,
                                           blob_tuple, build_mask, mask_blobs, morph_close,
                                           morph_open, to_rgb565)
 from balloon_cli.pipeline import params_from_profile
@@ -296,24 +296,34 @@ def test_to_rgb565_refuses(frame, match):
 
 
 @pytest.mark.parametrize("native_on", [True, False], ids=["kernel", "numpy"])
-def test_box_l_max_is_the_largest_l_in_the_box(native_on):
-    """The highlight stage's l_max(): imlib's L of every pixel of the box, maximised;
-    for BGR and RGB565 frames, boxes at the frame's edges, one pixel, a whole frame, a
-    view of a bigger frame, and both LAB variants."""
+def test_box_l_stats_are_the_firmwares_l_max_and_l_mean(native_on):
+    """The second stage's l_max() and l_mean(): imlib's get_statistics of the box (the
+    firmware's float32 histogram mean, floored); for BGR and RGB565 frames, boxes at the
+    frame's edges, one pixel, a whole frame, a view of a bigger frame, flat boxes whose
+    mean is an exact integer (where float32 can come out one lower), both LAB variants."""
     if native_on and native("means") is None:
         pytest.skip("balloon_cli._native.means is not built, is stale, or BALLOON_NATIVE=0")
     rng = np.random.default_rng(11)
     big = rng.integers(0, 256, (200, 300, 3), dtype=np.uint8)
-    frames = [rng.integers(0, 256, (160, 240, 3), dtype=np.uint8), big[20:180, 30:270]]
+    flat = np.zeros((160, 240, 3), np.uint8)
+    flat[:, :120] = (40, 200, 90)
+    flat[:, 120:] = (200, 60, 180)
+    frames = [rng.integers(0, 256, (160, 240, 3), dtype=np.uint8), big[20:180, 30:270], flat]
     boxes = [(0, 0, 1, 1), (0, 0, 240, 160), (239, 159, 1, 1), (200, 100, 40, 60),
+             (110, 10, 41, 2), (100, 0, 41, 83), (119, 5, 2, 47),
              *[(int(x), int(y), int(w), int(h)) for x, y, w, h in
                zip(rng.integers(0, 200, 40), rng.integers(0, 120, 40),
                    rng.integers(1, 41, 40), rng.integers(1, 41, 40))]]
+    inexact = 0
     for frame in frames:
         for board in ("nicla", "lut"):
             lab = rgb565_to_lab(bgr888_to_rgb565(frame), board)
             f565 = bgr888_to_rgb565(frame)
-            for x, y, w, h in boxes:
-                want = int(lab[y:y + h, x:x + w, 0].max())
-                assert box_l_max(frame, (x, y, w, h), board, native=native_on) == want
-                assert box_l_max(f565, (x, y, w, h), board, native=native_on) == want
+            for box in boxes:
+                want = statistics(lab, box)
+                got = box_l_stats(frame, box, board, native=native_on)
+                assert got == (want.l_max, want.l_mean), (box, board)
+                assert box_l_stats(f565, box, board, native=native_on) == got
+                x, y, w, h = box
+                inexact += want.l_mean != int(np.floor(lab[y:y + h, x:x + w, 0].mean()))
+    assert inexact > 0  # the float32 mean differed from the exact one somewhere: checked

@@ -24,7 +24,7 @@ def unit_params(**extra):
          "cell_w": 13, "cell_h": 13, "mean": [0.0, 0.0], "precision": [[1.0, 0.0], [0.0, 1.0]],
          "threshold": 0.35 / 2.7, "decay": 0.7, "aspect_min": 0.5, "aspect_max": 2.0,
          "solidity_min": 0.4, "elongation_max": 0.8, "near_radius": 20.0, "near_boost": 1.8,
-         "lock_boost": True, "highlight_min": 0, "dt": 0.025, "q": 3.0, "r": 10.0, "vel_alpha": 0.6,
+         "lock_boost": True, "highlight_min": 0, "l_mean_max": 0, "dt": 0.025, "q": 3.0, "r": 10.0, "vel_alpha": 0.6,
          "vel_decay": 0.98, "pos_smooth_alpha": 0.8, "max_cov_trace": 400.0}
     p.update(extra)
     return p
@@ -172,7 +172,7 @@ def test_highlight_stage_tries_candidates_from_the_best_score_down():
     def lit(boxes):
         def highlight(b):
             asked.append(b[0])
-            return 98 if b[0] in boxes else 60
+            return (98 if b[0] in boxes else 60, 40)
         return highlight
 
     # the biggest has no highlight: the next best wins, and nothing after it is asked
@@ -201,6 +201,30 @@ def test_highlight_stage_is_off_at_zero_or_without_a_function():
 
     assert choose_blob(blobs, conf, None, unit_params(highlight_min=0), never)[0] == 1
     assert choose_blob(blobs, conf, None, unit_params(highlight_min=90), None)[0] == 1
+    assert choose_blob(blobs, conf, None, unit_params(l_mean_max=60), None)[0] == 1
+
+
+def test_l_ceiling_rejects_boxes_bright_all_over():
+    """l_mean_max: a candidate whose box's mean L is above it is passed over (the bright
+    window or curtain), inclusive at the ceiling; it works alone or with the highlight."""
+    conf = [[0.5] * 18 for _ in range(12)]
+    small, big = blob(x=0, y=0, w=13, h=13), blob(x=100, y=100, w=39, h=39)
+    stats = {0: (95, 45), 100: (97, 80)}    # the big one is bright all over
+    asked = []
+
+    def box_l(b):
+        asked.append(b[0])
+        return stats[b[0]]
+
+    assert choose_blob([small, big], conf, None, unit_params(l_mean_max=60), box_l)[0] == 0
+    assert asked == [100, 0]
+    assert choose_blob([small, big], conf, None, unit_params(l_mean_max=80), box_l)[0] == 1
+    assert choose_blob([small, big], conf, None, unit_params(l_mean_max=44), box_l) == (-1, 0.0)
+    # both halves: the highlight must be there and the box not bright all over
+    p = unit_params(highlight_min=96, l_mean_max=60)
+    assert choose_blob([small, big], conf, None, p, box_l) == (-1, 0.0)
+    p = unit_params(highlight_min=90, l_mean_max=60)
+    assert choose_blob([small, big], conf, None, p, box_l)[0] == 0
 
 
 # ----------------------------------------------------------------------------- Kalman

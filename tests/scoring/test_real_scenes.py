@@ -8,6 +8,7 @@ its false locks. The numbers are pinned so that a change that moves them is seen
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -47,14 +48,33 @@ def test_the_recipe_beats_the_seed_on_every_scene_it_was_not_made_from(data):
         assert ours.held.false_locks <= theirs.held.false_locks
 
 
+def _without_ceiling(label):
+    def make(frames):
+        prof = recipe.make(frames, label)
+        return prof.with_colour(dataclasses.replace(prof.require_colour(), l_mean_max=0))
+    return make
+
+
 def test_purple_made_the_same_way(data):
     _, _, by_scene = data
     made = leave_one_scene_out(by_scene, lambda frames: recipe.make(frames, "purple"),
                                label="purple")
     # no target was set for purple: pinned as measured (README), far from green's
-    assert _hfm(made) == {"0001-0035": (6, 10, 7), "0071-0088": (0, 6, 0),
-                          "0121-0165": (24, 4, 9)}
+    assert _hfm(made) == {"0001-0035": (5, 3, 10), "0071-0088": (0, 1, 0),
+                          "0121-0165": (23, 1, 12)}
     assert made.targets == 51
+    # the L ceiling, fitted per fold from the other scenes' boxes, took out 15 of the 20
+    # false locks (bright windows, ceilings, the curtain) for 2 hits
+    before = leave_one_scene_out(by_scene, _without_ceiling("purple"), label="purple")
+    assert _hfm(before) == {"0001-0035": (6, 10, 7), "0071-0088": (0, 6, 0),
+                            "0121-0165": (24, 4, 9)}
+
+
+def test_the_l_ceiling_changes_nothing_for_green(data):
+    _, _, by_scene = data
+    with_it = leave_one_scene_out(by_scene, lambda frames: recipe.make(frames, "green"))
+    without = leave_one_scene_out(by_scene, _without_ceiling("green"))
+    assert _hfm(with_it) == _hfm(without)
 
 
 @pytest.mark.parametrize("name", sorted(recipe.SHIPPED))

@@ -225,6 +225,32 @@ def test_scene_split_tunes_on_the_other_scenes_and_scores_the_one_left_out(two_s
     assert report.refused is None
 
 
+def test_a_refitted_colour_gets_the_folds_own_l_ceiling(two_scenes, base):
+    """A base whose colour has an L ceiling: every fold's refitted colour gets the ceiling
+    of its own tuning frames' boxes, never one fitted on the scene left out; a base without
+    one stays without."""
+    import dataclasses
+
+    from balloon_cli.colour.frames import l_mean_ceiling
+
+    frames, boxes = two_scenes
+    lit = base.with_colour(dataclasses.replace(base.require_colour(), l_mean_max=99))
+    data = tune.load_dataset([frames], [boxes], lit, split="scene")
+    assert data.ceiling == l_mean_ceiling(data.stills[0].train, lit)
+    # the scenes' boxes differ in brightness (the white patch reaches into some): the
+    # folds' ceilings differ too, so a fold given the other's would be seen
+    assert len({tune.fold(data, s).ceiling for s in data.scene_names()}) == 2
+    for scene in data.scene_names():
+        d = tune.fold(data, scene)
+        assert d.ceiling == l_mean_ceiling(d.stills[0].train, lit)
+        prof = tune.trial_profile(d, {"epsilon": 1.0})
+        assert prof.require_colour().l_mean_max == d.ceiling
+        assert tune.trial_profile(d, {"sensitivity": 2.0}).require_colour().l_mean_max == 99
+    plain = tune.load_dataset([frames], [boxes], base, split="scene")
+    assert plain.ceiling == 0
+    assert tune.trial_profile(plain, {"epsilon": 1.0}).require_colour().l_mean_max == 0
+
+
 def test_scene_split_needs_two_scenes(stills, base):
     frames, boxes = stills
     with pytest.raises(tune.TuneError, match="--split scene needs at least two scenes; the "

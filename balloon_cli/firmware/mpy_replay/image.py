@@ -8,10 +8,10 @@ RGB565 = 2
 
 
 class _Stats:
-    def __init__(self, a, b, l_max):
+    def __init__(self, a, b, lbox):
         self._a = a
         self._b = b
-        self._l_max = l_max
+        self._lbox = lbox
 
     def a_mean(self):
         return self._a
@@ -19,10 +19,16 @@ class _Stats:
     def b_mean(self):
         return self._b
 
+    def _l(self, i, what):
+        if self._lbox is None:
+            raise replay_state.ReplayMismatch(what + " of a box the host did not record")
+        return self._lbox[i]
+
     def l_max(self):
-        if self._l_max is None:
-            raise replay_state.ReplayMismatch("l_max of a box the host did not record")
-        return self._l_max
+        return self._l(0, "l_max")
+
+    def l_mean(self):
+        return self._l(1, "l_mean")
 
 
 def _key(roi):
@@ -56,8 +62,8 @@ class _Frame:
             a, b = named
         elif w == cw and h == ch and x % cw == 0 and y % ch == 0:
             a, b = ans["means"][y // ch][x // cw]
-        # a blob box may be cell-sized and aligned: it gets its recorded L maximum too
-        s = _Stats(a, b, ans["lmax"].get(_key(roi)))
+        # a blob box may be cell-sized and aligned: it gets its recorded L values too
+        s = _Stats(a, b, ans["lbox"].get(_key(roi)))
         replay_state.leave(t0)
         return s
 

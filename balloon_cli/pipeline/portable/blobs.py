@@ -36,18 +36,22 @@ def blob_score(blob, conf, point, params):
 def choose_blob(blobs, conf, point, params, highlight=None):
     """The target: the shape-filtered blob with the highest score > 0 (first on ties).
 
-    With ``params["highlight_min"] > 0`` and a ``highlight`` function (blob -> the
-    largest L of the frame inside the blob's bounding box, ``get_statistics(roi=box)
-    .l_max()`` on the camera), the candidates are tried from the highest score down and
-    the first whose box holds an L of at least ``highlight_min`` wins. A foil balloon
-    always shows a specular highlight; a wall, floor or curtain patch whose colour
-    passes the model does not. Usually the best candidate passes, so this costs one
-    ``get_statistics`` of one blob's box per frame.
+    The second stage, with a ``highlight`` function (blob -> ``(l_max, l_mean)`` of the
+    frame inside the blob's bounding box, ``get_statistics(roi=box)`` on the camera) and
+    ``params["highlight_min"] > 0`` or ``params["l_mean_max"] > 0``: the candidates are
+    tried from the highest score down, and the first whose box holds an L of at least
+    ``highlight_min`` and whose mean L is at most ``l_mean_max`` (when > 0) wins. A foil
+    balloon always shows a specular highlight, and mirrors its darker surroundings over
+    most of its surface; a wall, floor, window or curtain patch whose colour passes the
+    model lacks the first, or is bright all over. Usually the best candidate passes, so
+    this costs one ``get_statistics`` of one blob's box per frame.
 
     Returns:
         (index into ``blobs``, score), or (-1, 0.0) when none qualifies.
     """
-    need = params["highlight_min"] if highlight is not None else 0
+    need = params["highlight_min"]
+    ceiling = params["l_mean_max"]
+    check = highlight is not None and (need > 0 or ceiling > 0)
     scored = []
     for i in range(len(blobs)):
         blob = blobs[i]
@@ -61,6 +65,9 @@ def choose_blob(blobs, conf, point, params, highlight=None):
             if scored[j][0] > scored[k][0]:
                 k = j
         top = scored.pop(k)
-        if need <= 0 or highlight(blobs[top[1]]) >= need:
+        if not check:
+            return (top[1], top[0])
+        lit = highlight(blobs[top[1]])
+        if lit[0] >= need and (ceiling <= 0 or lit[1] <= ceiling):
             return (top[1], top[0])
     return (-1, 0.0)

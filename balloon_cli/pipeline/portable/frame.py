@@ -21,8 +21,8 @@ def decide_frame(conf, state, blobs, params, highlight=None):
         state: the :class:`KalmanState` from the previous frame.
         blobs: this frame's blob tuples, in ``find_blobs`` order.
         params: the parameter dict.
-        highlight: blob -> the largest L inside its box (see ``choose_blob``), or None
-            to choose without the highlight check.
+        highlight: blob -> (largest L, mean L) inside its box (see ``choose_blob``), or
+            None to choose without the second stage.
 
     Returns:
         (state, (index, score, x, y, radius)): index of the chosen blob or -1, its

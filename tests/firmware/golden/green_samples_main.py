@@ -219,7 +219,7 @@ PROFILE = 'green'
 GAINS = None
 # One parameter dict per colour target (they differ only in the colour model), by target id.
 TARGET_NAMES = ['green']
-TARGETS = [{'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-23.083288983501863, 15.278960439950328], 'precision': [[0.06648995130456438, 0.03894668705062418], [0.03894668705062418, 0.04080686043173657]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'highlight_min': 0, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0}]
+TARGETS = [{'legacy': False, 'width': 240, 'height': 160, 'grid_rows': 12, 'grid_cols': 18, 'cell_w': 13, 'cell_h': 13, 'mean': [-23.083288983501863, 15.278960439950328], 'precision': [[0.06648995130456438, 0.03894668705062418], [0.03894668705062418, 0.04080686043173657]], 'threshold': 0.12962962962962962, 'decay': 0.7, 'close': 2, 'open': 2, 'pixels_threshold': 50, 'area_threshold': 50, 'merge': True, 'margin': 0, 'aspect_min': 0.5, 'aspect_max': 2.0, 'solidity_min': 0.4, 'elongation_max': 0.8, 'near_radius': 20.0, 'near_boost': 1.8, 'lock_boost': True, 'highlight_min': 0, 'l_mean_max': 0, 'dt': 0.025, 'q': 3.0, 'r': 10.0, 'vel_alpha': 0.6, 'vel_decay': 0.98, 'pos_smooth_alpha': 0.8, 'max_cov_trace': 400.0}]
 ACTIVE = 0
 OUTPUT = {'usb': True, 'uart': None}
 
@@ -503,18 +503,22 @@ def blob_score(blob, conf, point, params):
 def choose_blob(blobs, conf, point, params, highlight=None):
     """The target: the shape-filtered blob with the highest score > 0 (first on ties).
 
-    With ``params["highlight_min"] > 0`` and a ``highlight`` function (blob -> the
-    largest L of the frame inside the blob's bounding box, ``get_statistics(roi=box)
-    .l_max()`` on the camera), the candidates are tried from the highest score down and
-    the first whose box holds an L of at least ``highlight_min`` wins. A foil balloon
-    always shows a specular highlight; a wall, floor or curtain patch whose colour
-    passes the model does not. Usually the best candidate passes, so this costs one
-    ``get_statistics`` of one blob's box per frame.
+    The second stage, with a ``highlight`` function (blob -> ``(l_max, l_mean)`` of the
+    frame inside the blob's bounding box, ``get_statistics(roi=box)`` on the camera) and
+    ``params["highlight_min"] > 0`` or ``params["l_mean_max"] > 0``: the candidates are
+    tried from the highest score down, and the first whose box holds an L of at least
+    ``highlight_min`` and whose mean L is at most ``l_mean_max`` (when > 0) wins. A foil
+    balloon always shows a specular highlight, and mirrors its darker surroundings over
+    most of its surface; a wall, floor, window or curtain patch whose colour passes the
+    model lacks the first, or is bright all over. Usually the best candidate passes, so
+    this costs one ``get_statistics`` of one blob's box per frame.
 
     Returns:
         (index into ``blobs``, score), or (-1, 0.0) when none qualifies.
     """
-    need = params["highlight_min"] if highlight is not None else 0
+    need = params["highlight_min"]
+    ceiling = params["l_mean_max"]
+    check = highlight is not None and (need > 0 or ceiling > 0)
     scored = []
     for i in range(len(blobs)):
         blob = blobs[i]
@@ -528,7 +532,10 @@ def choose_blob(blobs, conf, point, params, highlight=None):
             if scored[j][0] > scored[k][0]:
                 k = j
         top = scored.pop(k)
-        if need <= 0 or highlight(blobs[top[1]]) >= need:
+        if not check:
+            return (top[1], top[0])
+        lit = highlight(blobs[top[1]])
+        if lit[0] >= need and (ceiling <= 0 or lit[1] <= ceiling):
             return (top[1], top[0])
     return (-1, 0.0)
 
@@ -814,8 +821,8 @@ def decide_frame(conf, state, blobs, params, highlight=None):
         state: the :class:`KalmanState` from the previous frame.
         blobs: this frame's blob tuples, in ``find_blobs`` order.
         params: the parameter dict.
-        highlight: blob -> the largest L inside its box (see ``choose_blob``), or None
-            to choose without the highlight check.
+        highlight: blob -> (largest L, mean L) inside its box (see ``choose_blob``), or
+            None to choose without the second stage.
 
     Returns:
         (state, (index, score, x, y, radius)): index of the chosen blob or -1, its
@@ -856,7 +863,7 @@ def run():
     area_min = p["area_threshold"]
     merge = p["merge"]
     margin = p["margin"]
-    check_highlight = p["highlight_min"] > 0
+    check_box = p["highlight_min"] > 0 or p["l_mean_max"] > 0
     rois = [[(c * cw, r * ch, cw, ch) for c in range(cols)] for r in range(rows)]
     on = [(127, 255)]
     mask = image.Image(p["width"], p["height"], image.GRAYSCALE)
@@ -905,12 +912,13 @@ def run():
                                  merge=merge, margin=margin):
             blobs.append((b.x(), b.y(), b.w(), b.h(), b.cx(), b.cy(), b.solidity(),
                           b.elongation()))
-        # decide: the same code as balloon eval; the second stage reads the L maximum of a
-        # candidate's box from this frame (before the overlays are drawn on it)
+        # decide: the same code as balloon eval; the second stage reads the L maximum and
+        # mean of a candidate's box from this frame (before the overlays are drawn on it)
         highlight = None
-        if check_highlight:
+        if check_box:
             def highlight(box):
-                return img.get_statistics(roi=(box[0], box[1], box[2], box[3])).l_max()
+                s = img.get_statistics(roi=(box[0], box[1], box[2], box[3]))
+                return (s.l_max(), s.l_mean())
         state, out = decide_frame(conf, state, blobs, p, highlight)
         index = out[0]
         if usb or not binary:
@@ -940,6 +948,7 @@ def run():
             if 0 <= chosen < len(TARGETS) and chosen != active:
                 active = chosen
                 p = TARGETS[active]
+                check_box = p["highlight_min"] > 0 or p["l_mean_max"] > 0
                 conf = new_confidence_grid(p)
                 state = kf_new(p)
                 if usb:
