@@ -59,3 +59,22 @@ def test_resources_resolve_in_a_source_tree():
 
     assert templates_dir() == REPO / "firmware_templates"
     assert example_profiles()["green"] == REPO / "profiles" / "green.toml"
+
+
+def test_the_code_runs_on_the_oldest_python_it_claims():
+    """requires-python is >= 3.10: no module, function or argument of a later Python
+    (record used ``binascii.a2b_base64(strict_mode=)``, new in 3.11, until vermin said so)."""
+    import shutil
+
+    import pytest
+
+    vermin = shutil.which("vermin", path=str(Path(sys.executable).parent)) or \
+        shutil.which("vermin")
+    if vermin is None:
+        pytest.skip("vermin is not installed (the test extra has it)")
+    meta = (REPO / "pyproject.toml").read_text(encoding="utf-8")
+    assert 'requires-python = ">=3.10"' in meta
+    targets = [str(REPO / d) for d in ("balloon_cli", "benchmarks", "hatch_build.py")]
+    run = subprocess.run([vermin, "-t=3.10-", "--violations", "--no-tips", "--eval-annotations",
+                          *targets], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout + run.stderr

@@ -41,6 +41,7 @@ recording stops while the disk still has room for the mp4's index and the times 
 
 from __future__ import annotations
 
+import base64
 import binascii
 import contextlib
 import errno
@@ -159,7 +160,7 @@ def parse_frame_line(line: bytes, line_format: int = LINE_FORMAT,
             not all(_FIELD.fullmatch(p) for p in parts[1:4]):
         return None
     try:
-        data = binascii.a2b_base64(parts[4], strict_mode=True)
+        data = base64.b64decode(parts[4], validate=True)
     except (ValueError, binascii.Error):
         return None
     if len(data) != int(parts[3]):
@@ -173,7 +174,7 @@ def _parse_format1(text: bytes, check: str) -> Frame | None:
         return None
     try:
         n, t_ms, size, value = int(parts[1]), int(parts[2]), int(parts[3]), int(parts[4], 16)
-        data = binascii.a2b_base64(parts[5], strict_mode=True)
+        data = base64.b64decode(parts[5], validate=True)
     except (ValueError, binascii.Error):
         return None
     if n < 0 or t_ms < 0 or len(data) != size or checksum(data, check) != value:
