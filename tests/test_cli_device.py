@@ -118,6 +118,8 @@ def test_garbled_lines_are_counted_and_skipped(cli):
     data = json.loads(r.stdout)
     assert data["garbled"] > 0 and data["rows"] == 9 * data["frames"]
     assert 0 < data["frames"] < 200
+    # the camera sent 200 frames: those that did not arrive intact are counted as lost
+    assert data["lost"] > 0 and data["frames"] + data["lost"] == 200
     s = read_samples("samples-center.csv")
     assert s.lines_skipped == 0 and s.n % 9 == 0
 

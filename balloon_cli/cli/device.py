@@ -178,8 +178,8 @@ def sample(
             recorder.discard()
         raise
     summary = {"path": str(run.path) if run.path else None, "frames": run.frames,
-               "rows": run.rows, "garbled": run.garbled, "stopped": run.stopped,
-               "neutral_share": round(run.neutral_share, 4)}
+               "rows": run.rows, "garbled": run.garbled, "lost": run.lost,
+               "stopped": run.stopped, "neutral_share": round(run.neutral_share, 4)}
     if legacy_text:
         summary["legacy_text"] = str(recorder.legacy_path) if run.path else None
     if as_json:
