@@ -100,5 +100,11 @@ def test_verbose_says_where_values_came_from(cli, tmp_path, monkeypatch):
     assert "balloon: profile 'green' is the example shipped with balloon" in r.stderr
     quiet = cli("flash", "--profile", "green", "--dry-run")
     assert quiet.exit_code == 0 and "balloon: profile" not in quiet.stderr
+    # eval checks its outputs against the profile file, then runs it: said once
+    clip = tmp_path / "two.mp4"
+    assert cli("synth", "-o", clip, "--frames", "2").exit_code == 0
+    r = cli("-v", "eval", clip, "--profile", "green", "--json")
+    assert r.exit_code == 0, r.stderr
+    assert r.stderr.count("balloon: profile 'green' is") == 1
     r = cli("-v", "monitor", "--port", "emu://nicla", "--frames", "1", "--duration", "0.5")
     assert "balloon: port emu://nicla (from --port)" in r.stderr

@@ -139,8 +139,9 @@ def _codec_line(report: EvalReport) -> str:
 
 def _check_outputs(video: str, profile: str, truth: Path | None, csv_path: Path | None,
                    out: Path | None, plot: Path | None, force: bool,
-                   frames_out: Path | None = None) -> None:
-    """The output rule (README): before any frame is read."""
+                   frames_out: Path | None = None) -> str:
+    """The output rule (README): before any frame is read. Returns the profile as a path
+    when it resolves (so it is resolved, and logged under -v, once), else as given."""
     from balloon_cli import profile as profiles
     from balloon_cli.errors import OutputError
     from balloon_cli.fsio import check_outputs
@@ -168,6 +169,7 @@ def _check_outputs(video: str, profile: str, truth: Path | None, csv_path: Path 
         raise OutputError(f"--frames-out {frames_out} is not empty",
                           hint="pass --force to write into it (frame_NNNNN.png files of the "
                                "same frames are replaced), or name a new directory")
+    return profile if profile_path is None else str(profile_path)
 
 
 def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
@@ -313,7 +315,7 @@ def eval_(
             raise _usage(f"{flag} needs --truth FILE")
     from balloon_cli.truth.boxes import is_boxes_file
 
-    _check_outputs(video, profile, truth, csv_path, out, plot, force, frames_out)
+    profile = _check_outputs(video, profile, truth, csv_path, out, plot, force, frames_out)
 
     if truth is not None and is_boxes_file(truth):
         for flag, value in (("--csv", csv_path), ("--out", out), ("--plot", plot),
