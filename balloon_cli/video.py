@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from balloon_cli.errors import VideoError
+from balloon_cli.errors import OutputError, VideoError
 
 # FFmpeg's own log lines ("moov atom not found") would precede our one-line error;
 # OpenCV reads this when its FFmpeg backend first opens a file. A user's setting wins.
@@ -567,6 +567,51 @@ def choose_codec(path: str | os.PathLike[str], size_wh: tuple[int, int],
     return _CODEC_CACHE[key]
 
 
+def video_frame_count(path: str | os.PathLike[str]) -> int:
+    """The frames OpenCV finds in the video at `path` (0 when it does not open): an mp4
+    whose encoder could not write its index, on a full disk, has none."""
+    cap = cv2.VideoCapture(os.fspath(path))
+    try:
+        return int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if cap.isOpened() else 0
+    finally:
+        cap.release()
+
+
+def commit_video(tmp: Path, path: Path, frames: int, *,
+                 hint: str = "free some disk space") -> None:
+    """Put the video a released ``cv2.VideoWriter`` wrote to `tmp` in place as `path`, only
+    when it is whole: it plays with the `frames` frames written, and its bytes are on the
+    disk (fsync). OpenCV's writer cannot report a failed write, so this is the check that
+    a full disk never replaces a good file with a broken one.
+
+    Raises:
+        VideoError: the encoder wrote nothing.
+        OutputError: the file does not play with `frames` frames (`hint` says what to do),
+            or cannot be flushed or renamed; `tmp` is removed, `path` untouched.
+    """
+    try:
+        if not tmp.exists() or tmp.stat().st_size == 0:
+            raise VideoError(f"the video encoder wrote nothing for {path}")
+        if video_frame_count(tmp) != frames:
+            raise OutputError(f"cannot write {path}: the video encoder could not finish it (a "
+                              f"full disk?)", hint=hint)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+
+
 class AnnotatedWriter:
     """Write annotated frames to a video, H.264 when this OpenCV build can, else ``mp4v``
     (:data:`FOURCCS`; :attr:`codec` says which); the file appears only on success.
@@ -643,10 +688,7 @@ class AnnotatedWriter:
         if self._writer is not None:
             self._writer.release()
         if exc_type is None:
-            try:
-                os.replace(self._tmp, self.path)
-            except OSError as err:
-                raise VideoError(f"cannot write {self.path}: {err.strerror or err}") from None
+            commit_video(self._tmp, self.path, self.frames)
         else:
             with contextlib.suppress(OSError):
                 self._tmp.unlink()

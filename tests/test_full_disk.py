@@ -65,6 +65,37 @@ def test_eval_csv(cli, work, clip, full_disk):
     assert out.read_text() == MARK
 
 
+def _hidden(directory: Path) -> list[str]:
+    return sorted(p.name for p in directory.iterdir() if p.name.startswith("."))
+
+
+@pytest.mark.parametrize("fault", ["fsync", "unfinished"])
+def test_eval_out_and_synth_videos(cli, work, clip, full_disk, monkeypatch, fault):
+    """The annotated video of eval --out and synth's mp4: OpenCV's writer cannot report a
+    failed write, so the file is checked (it plays with every frame written) and flushed
+    before it replaces anything. A failure of either is one line, the old file stays."""
+    import balloon_cli.video
+
+    ann, made = work / "ann.mp4", work / "made.mp4"
+    ann.write_text(MARK)
+    made.write_text(MARK)
+    if fault == "fsync":
+        full_disk()
+        said = "No space left on device"
+    else:   # what a full disk leaves: an mp4 without its index, which does not play
+        monkeypatch.setattr(balloon_cli.video, "video_frame_count", lambda path: 0)
+        said = "the video encoder could not finish it (a full disk?)"
+    for r, path in ((cli("eval", clip, "--profile", "green-samples", "--out", ann, "--force"),
+                     ann),
+                    (cli("synth", "-o", made, "--frames", "4", "--force"), made)):
+        lines = [x for x in r.stderr.splitlines() if x.strip()]
+        assert r.exit_code == 1, r.stderr
+        assert len(lines) == 1 and lines[0].startswith(f"balloon: error: cannot write {path}")
+        assert said in lines[0], lines[0]
+        assert path.read_text() == MARK
+    assert _hidden(work) == []
+
+
 def test_fit_into_a_profile(cli, work, full_disk):
     samples = work / "s.csv"
     samples.write_text("a,b\n" + "".join(f"{-20 + i % 7},{15 + i % 5}\n" for i in range(300)))

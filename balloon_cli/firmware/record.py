@@ -65,6 +65,7 @@ from balloon_cli.firmware import templates
 from balloon_cli.firmware.linecheck import check_field, marked_value
 from balloon_cli.fsio import atomic_write_text
 from balloon_cli.profile import Profile
+from balloon_cli.video import commit_video
 
 #: ``--quality`` range (OpenMV's ``compress(quality=)``).
 QUALITY_RANGE = (1, 100)
@@ -447,16 +448,9 @@ class Recorder:
                 assert self._writer is not None
                 self._writer.release()
                 self._writer = None
-                if not self._tmp.exists() or self._tmp.stat().st_size == 0:
-                    raise VideoError(f"the video encoder wrote nothing for {self.path}")
-                if not _plays(self._tmp):
-                    raise OutputError(f"cannot write {self.path}: the video encoder could not "
-                                      f"finish it (a full disk?)",
-                                      hint="free some disk space, or record JPEG frames with "
-                                           "-o DIR/")
-                os.chmod(self._tmp, 0o644)
-                os.replace(self._tmp, self.path)
-                self._tmp = None
+                tmp, self._tmp = self._tmp, None
+                commit_video(tmp, self.path, self._encoded,
+                             hint="free some disk space, or record JPEG frames with -o DIR/")
             self.in_place = True
             lines = [",".join(TIMES_COLUMNS)] + [f"{i},{t},{n}" for i, t, n in self._times]
             try:
@@ -731,12 +725,3 @@ def _dropped(state: dict) -> int:
     sent = state["done"] if state["done"] is not None else \
         state["last"] + 1 + (1 if state["torn_tail"] else 0)
     return max(0, sent - state["intact"] + state["undecodable"])
-
-
-def _plays(path: Path) -> bool:
-    """True when OpenCV opens the mp4 at `path` and finds frames in it (its index was written)."""
-    cap = cv2.VideoCapture(str(path))
-    try:
-        return bool(cap.isOpened()) and cap.get(cv2.CAP_PROP_FRAME_COUNT) > 0
-    finally:
-        cap.release()

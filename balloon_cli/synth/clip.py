@@ -43,6 +43,7 @@ from balloon_cli.errors import OutputError, VideoError
 from balloon_cli.fsio import atomic_writer
 from balloon_cli.synth.render import Renderer, Truth
 from balloon_cli.synth.scene import Scene, SceneError
+from balloon_cli.video import commit_video
 
 TRUTH_COLUMNS = ("frame", "x", "y", "w", "h", "visible", "cx", "cy", "occluded_fraction")
 FOURCC = "mp4v"
@@ -216,14 +217,9 @@ class _Mp4Sink:
         assert self.writer is not None and self.tmp is not None
         self.writer.release()
         self.writer = None
-        if not self.tmp.exists() or self.tmp.stat().st_size == 0:
-            raise VideoError(f"the video encoder wrote nothing for {self.path}")
-        try:
-            os.chmod(self.tmp, 0o644)
-            os.replace(self.tmp, self.path)
-        except OSError as exc:
-            raise OutputError(f"cannot write {self.path}: {exc.strerror or exc}") from None
-        self.tmp = None
+        tmp, self.tmp = self.tmp, None
+        commit_video(tmp, self.path, frames, hint="free some disk space, or write PNG frames "
+                                                  "with -o DIR/")
 
     def _discard(self) -> None:
         if self.writer is not None:

@@ -363,7 +363,9 @@ def test_an_mp4_that_does_not_play_is_not_put_in_place(cli, in_tmp, monkeypatch)
     """If the encoder could not finish the file (no index: it would not play), the command
     says so and leaves no file behind, nor an older one replaced."""
     Path("run.mp4").write_bytes(b"older recording")
-    monkeypatch.setattr(record, "_plays", lambda path: False)
+    import balloon_cli.video
+
+    monkeypatch.setattr(balloon_cli.video, "video_frame_count", lambda path: 0)
     r = cli("record", "-o", "run.mp4", "--port", "emu://nicla", "--frames", "5", "--force")
     assert r.exit_code == 1
     assert error_lines(r.stderr) == [
