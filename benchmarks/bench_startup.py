@@ -10,11 +10,18 @@ and the whole-run speed of eval on a 3,000-frame clip of the real frames, start-
   whole run (a fresh process) against OpenCV decoding the same file in a fresh process
   (``python -c``, imports included), median of 3 alternated runs (target >= 0.6).
 
+Every command runs with Python's bytecode cache, as a user's install has it (pip writes the
+``.pyc`` files; the first, warm-up run writes any missing): ``PYTHONDONTWRITEBYTECODE`` is
+removed from the commands' environment, since without the cache every start compiles the
+package's sources again (this machine sets it: 2-frame eval 0.31-0.36 s instead of
+0.23-0.25 s, ``--help`` 0.16 s instead of 0.11 s).
+
 Run: ``.venv/bin/python benchmarks/bench_startup.py`` (or ``python -m benchmarks startup``).
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import subprocess
 import sys
@@ -31,11 +38,14 @@ from benchmarks import MET, MISSED, verdict  # noqa: E402
 BIN = Path(sys.executable).parent
 REAL = ROOT.parent / "shared" / "data" / "nicla_frames"
 HELP_TARGET, EVAL_TARGET, RATIO_TARGET = 0.25, 0.4, 0.6
+#: The commands' environment: this one, with the bytecode cache on (see the docstring).
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
 def _wall(cmd: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env=ENV)
     return time.perf_counter() - t0
 
 
@@ -71,7 +81,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         clip = Path(tmp) / "two.mp4"
         subprocess.run([balloon, "synth", "-o", str(clip), "--frames", "2", "--scene", "clean"],
-                       check=True, capture_output=True)
+                       check=True, capture_output=True, env=ENV)
         eval_s = _median([balloon, "eval", str(clip), "--profile",
                           str(ROOT / "profiles" / "green-samples.toml"), "--json"])
         ok &= eval_s <= EVAL_TARGET
