@@ -98,10 +98,10 @@ def box_l_means(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
 
 def l_mean_ceiling(frames: Sequence[LabelledFrame], profile: profiles.Profile, *,
                    label: str = DEFAULT_LABEL, board: str = "nicla") -> int:
-    """A colour target's ``l_mean_max`` fitted to a venue: the :data:`CEILING_PERCENTILE` th
-    percentile of the mean L of the labelled `label` boxes, plus :data:`CEILING_MARGIN`,
-    rounded up (at most 100). Foil is darker than the bright patches this rejects, and
-    how dark depends on the venue's light, so the ceiling comes from the venue's frames.
+    """A colour target's ``l_mean_max`` fitted to a venue: :func:`ceiling_of` the mean L of
+    the labelled `label` boxes (:func:`box_l_means`). Foil is darker than the bright
+    patches this rejects, and how dark depends on the venue's light, so the ceiling comes
+    from the venue's frames.
 
     Raises:
         FitError: no `label` box in `frames`.
@@ -112,5 +112,11 @@ def l_mean_ceiling(frames: Sequence[LabelledFrame], profile: profiles.Profile, *
 
         raise FitError(f"no {label!r} boxes in the {len(frames)} frames: cannot set the "
                        f"L ceiling", hint="check --label and the boxes file")
+    return ceiling_of(means)
+
+
+def ceiling_of(means: NDArray[np.integer]) -> int:
+    """The :data:`CEILING_PERCENTILE` th percentile of boxes' mean L, plus
+    :data:`CEILING_MARGIN`, rounded up (at most 100)."""
     value = float(np.percentile(means, CEILING_PERCENTILE)) + CEILING_MARGIN
     return int(min(100, np.ceil(value)))

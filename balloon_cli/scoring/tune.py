@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from balloon_cli import profile as profiles
-from balloon_cli.colour.frames import box_l_means, cell_samples, l_mean_ceiling
+from balloon_cli.colour.frames import box_l_means, cell_samples, ceiling_of
 from balloon_cli.errors import BalloonError
 from balloon_cli.fsio import atomic_write_bytes, atomic_write_text
 from balloon_cli.scoring.space import (DEFAULT_SPACE, OBJECTIVES, PARAMETERS, SPLITS,
@@ -148,9 +148,8 @@ def _ceiling(frames: Sequence[LabelledFrame], base: profiles.Profile, label: str
     """The tuning frames' L ceiling (see :attr:`Dataset.ceiling`)."""
     if base.require_colour().l_mean_max <= 0:
         return 0
-    if box_l_means(frames, base, label=label).size == 0:
-        return base.require_colour().l_mean_max
-    return l_mean_ceiling(frames, base, label=label)
+    means = box_l_means(frames, base, label=label)
+    return ceiling_of(means) if means.size else base.require_colour().l_mean_max
 
 
 def load_dataset(sources: Sequence[str | os.PathLike[str]],
