@@ -15,6 +15,7 @@ from rich.table import Table
 
 from balloon_cli.cli import console
 from balloon_cli.cli.app import app
+from balloon_cli.cli.scenes import print_scenes
 from balloon_cli.errors import EXIT_THRESHOLD, EXIT_USAGE, BalloonError
 from balloon_cli.scoring.metric_names import FAIL_UNDER_METRICS
 
@@ -184,18 +185,8 @@ def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
     if as_json:
         console.out.print_json(json.dumps(report.to_dict()))
         return
-    t = Table(title=f"balloon eval (profile {report.name}): '{label}' stills by scene "
-                    f"(reset, 3 steps each; hit = chosen blob centred in a {label} box)",
-              title_justify="left")
-    for col in ("scene", "frames", f"with {label}", "hits", "false locks", "misses"):
-        t.add_column(col, justify="left" if col == "scene" else "right")
-    for s in report.scenes:
-        t.add_row(s.scene, str(s.held.frames), str(s.targets), str(s.held.hits),
-                  str(s.held.false_locks), str(s.held.misses))
-    t.add_row("all scenes", str(report.frames), str(report.targets), str(report.hits),
-              str(report.false_locks), str(report.misses), style="bold")
-    console.out.print(t)
-    console.out.print(f"hit rate {report.hit_rate:.1%} of the frames with a {label} balloon")
+    print_scenes(report, f"balloon eval (profile {report.name}): '{label}' stills by scene "
+                         f"(reset, 3 steps each; hit = chosen blob centred in a {label} box)")
 
 
 def _warn_pure(report: EvalReport) -> None:

@@ -54,6 +54,14 @@ def fit(
                                    help="Also set the target's l_mean_max from the --boxes: "
                                         "the 95th percentile of the boxes' mean L + 5 (bright "
                                         "walls and windows are rejected)."),
+    check_scenes: bool = typer.Option(False, "--check-scenes",
+                                      help="With --frames: also fit without each scene of "
+                                           "the frames in turn and score the scene left out "
+                                           "(how the fit holds up where it was not made)."),
+    scene_gap: int = typer.Option(10, "--scene-gap", min=1,
+                                  help="With --check-scenes and a boxes CSV without a scene "
+                                       "column: a jump of more than this in the frame "
+                                       "numbers starts a new scene."),
     target: str = typer.Option(None, "--target", help="Add or replace this colour target of "
                                                       "the profile (one profile may hold "
                                                       "several, e.g. green and purple) "
@@ -72,6 +80,9 @@ def fit(
     if not files and frames is None:
         raise typer.BadParameter("give sample files, or --frames DIR --boxes FILE",
                                  param_hint="'FILES...'")
+    if check_scenes and (frames is None or boxes is None or files or holdout_every):
+        raise typer.BadParameter("scores a fit from --frames and --boxes alone (no sample "
+                                 "files, no --holdout-every)", param_hint="--check-scenes")
     from balloon_cli.colour.fit import fit_files, fit_target  # numpy, scipy: when fitting
     from balloon_cli.fsio import check_outputs
 
@@ -81,12 +92,28 @@ def fit(
                   [*(files or []), *(background or []), boxes, frames], force=force,
                   replaceable=("-o",), makes_parent=("-o",))
 
-    report = fit_files(files or [], output=output, name=name, epsilon=epsilon, robust=robust,
-                       plot=plot, model=model, components=components,
-                       background=background or [], background_weight=background_weight,
-                       frames=frames, boxes=boxes, label=label, holdout_every=holdout_every,
-                       strict=strict, target=target, l_ceiling=l_ceiling)
+    options = dict(epsilon=epsilon, robust=robust, model=model, components=components,
+                   background_weight=background_weight)
+    if check_scenes:  # before anything is written: enough scenes to leave one out?
+        _need_two_scenes(boxes, scene_gap)
+    report = fit_files(files or [], output=output, name=name, plot=plot,
+                       background=background or [], frames=frames, boxes=boxes, label=label,
+                       holdout_every=holdout_every, strict=strict, target=target,
+                       l_ceiling=l_ceiling, **options)
     data = report.to_dict()
+    scenes = None
+    if check_scenes:
+        from balloon_cli.colour.fit import frames_colour
+        from balloon_cli.colour.samples import read_samples
+        from balloon_cli.scoring.scenes import check_fit
+
+        extra = read_samples(background).ab if background else None
+        scenes = check_fit(report.profile, frames, boxes,
+                           lambda stills: frames_colour(stills, report.profile, label=label,
+                                                        background=extra,
+                                                        l_ceiling=l_ceiling, **options),
+                           label=label, target=target, scene_gap=scene_gap)
+        data["scenes"] = scenes.to_dict()
     for w in report.warnings:
         console.warn(w.message)
     if as_json:
@@ -133,3 +160,21 @@ def fit(
     if data["plot"]:
         table.add_row("plot", data["plot"])
     console.out.print(table)
+    if scenes is not None:
+        from balloon_cli.cli.scenes import print_scenes
+
+        print_scenes(scenes, f"the same fit without each scene, scored on the scene left out "
+                             f"(stills: reset, 3 steps each; hit = chosen blob centred in a "
+                             f"{label} box)")
+
+
+def _need_two_scenes(boxes: Path, scene_gap: int) -> None:
+    from balloon_cli.errors import FitError
+    from balloon_cli.truth.boxes import load_boxes, scenes
+
+    found = scenes(load_boxes(boxes), scene_gap)
+    if len(found) < 2:
+        raise FitError(f"--check-scenes: {boxes} holds one scene ({', '.join(found)}): "
+                       f"nothing to leave out",
+                       hint="label frames of a second spot, add a scene column, or lower "
+                            "--scene-gap")

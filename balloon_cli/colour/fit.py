@@ -307,18 +307,33 @@ def profile_from_frames(base: profiles.Profile, frames: Sequence[Any], *,
     Raises:
         FitError: too few cells inside `label` boxes.
     """
+    return base.with_colour(frames_colour(
+        frames, base, label=label, l_ceiling=l_ceiling, epsilon=epsilon,
+        background_weight=background_weight, background_components=background_components,
+        seed=seed, sources=sources, background_sources=sources))
+
+
+def frames_colour(frames: Sequence[Any], base: profiles.Profile, *, label: str = "green",
+                  background: NDArray[np.floating] | None = None, l_ceiling: bool = False,
+                  **options: Any) -> profiles.Colour:
+    """The colour model ``balloon fit --frames --boxes`` fits from these labelled frames:
+    their cells at `base`'s grid (:func:`label_cells`; `background`, sample values of
+    ``--background`` files, joins the cells outside the boxes), :func:`fit_colour` with
+    `options`, and with `l_ceiling` the boxes' L ceiling. ``balloon fit --check-scenes``
+    refits it this way without each scene in turn.
+
+    Raises:
+        FitError.
+    """
     cells = label_cells(frames, base, label)
-    fitted = fit_colour(cells.positive, epsilon=epsilon, background=cells.background,
-                        background_weight=background_weight,
-                        background_components=background_components, seed=seed,
-                        sources=sources, background_sources=sources)
-    colour = fitted.colour
+    bg = cells.background if background is None else np.vstack([cells.background, background])
+    colour = fit_colour(cells.positive, background=bg, **options).colour
     if l_ceiling:
         from balloon_cli.colour.frames import l_mean_ceiling
 
         colour = dataclasses.replace(colour, l_mean_max=l_mean_ceiling(frames, base,
                                                                        label=label))
-    return base.with_colour(colour)
+    return colour
 
 
 def fit_target(paths: Sequence[str | os.PathLike[str]], output: str | None, *,

@@ -160,5 +160,33 @@ def score_boxes(source: str | os.PathLike[str], boxes: str | os.PathLike[str],
     return fixed(group(frames, scene_of), prof, label=label, repeats=repeats)
 
 
-__all__ = ["Recipe", "SceneReport", "SceneScore", "fixed", "group", "leave_one_scene_out",
-           "score_boxes"]
+def check_fit(profile: profiles.Profile, source: str | os.PathLike[str],
+              boxes: str | os.PathLike[str],
+              refit: Callable[[Sequence[LabelledFrame]], profiles.Colour], *,
+              label: str = DEFAULT_LABEL, target: str | None = None,
+              scene_gap: int = DEFAULT_SCENE_GAP, repeats: int = DEFAULT_REPEATS
+              ) -> SceneReport:
+    """``balloon fit --check-scenes``: how the fit that made `profile` does on each scene of
+    the labelled frames when that scene is left out of it. For every scene, `refit` fits the
+    colour from the other scenes' frames; `profile` with that colour as `target` (None: the
+    active one) is scored on the scene left out. Nothing else of `profile` changes.
+
+    Raises:
+        TruthError, VideoError, FitError; ValueError: fewer than two scenes.
+    """
+    from balloon_cli.truth.boxes import load_boxes, load_frames, scenes
+
+    table = load_boxes(boxes)
+    frames = load_frames(source, table)
+    scene_of = {k: s for s, keys in scenes(table, scene_gap).items() for k in keys}
+    name = target if target is not None else profile.active_name
+
+    def recipe(others: Sequence[LabelledFrame]) -> profiles.Profile:
+        return profile.with_colour(refit(others), name).with_active(name)
+
+    return leave_one_scene_out(group(frames, scene_of), recipe, name=profile.name,
+                               label=label, repeats=repeats)
+
+
+__all__ = ["Recipe", "SceneReport", "SceneScore", "check_fit", "fixed", "group",
+           "leave_one_scene_out", "score_boxes"]
