@@ -72,7 +72,7 @@ def test_sample_then_fit(cli):
     got = json.loads(r.stdout)
     assert 0 <= got.pop("neutral_share") <= 1
     assert got == {"path": "samples-left.csv", "frames": 12, "rows": 108, "garbled": 0,
-                   "stopped": "done"}
+                   "lost": 0, "stopped": "done"}
     s = read_samples("samples-left.csv")
     assert s.n == 108 and s.lines_skipped == 0
     lines = Path("samples-left.csv").read_text().splitlines()
