@@ -35,7 +35,7 @@ import os
 import shutil
 import subprocess
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -96,9 +96,15 @@ def _ints(means: Any) -> list[list[list[int]]]:
     return [[[int(a), int(b)] for a, b in row] for row in means]
 
 
-def record(profile: Profile, frames: Iterable[np.ndarray]) -> Recording:
+def record(profile: Profile, frames: Iterable[np.ndarray],
+           switches: Mapping[int, str | int] | None = None) -> Recording:
     """Run the host detector over `frames` (BGR, any size; resized as eval resizes them) and
     record the camera's answers for each.
+
+    Args:
+        switches: ``{n: target}``: the detector looks for `target` from frame n on, as
+            main.py does after the robot's ``T<id>`` read at the end of frame n - 1 (see
+            :func:`replay`).
 
     Raises:
         ProfileError, VideoError.
@@ -113,6 +119,8 @@ def record(profile: Profile, frames: Iterable[np.ndarray]) -> Recording:
     cw, ch = p["cell_w"], p["cell_h"]
     lines, bodies = [], []
     for n, frame in enumerate(frames):
+        if switches and n in switches:
+            det.select_target(switches[n])
         measured = det.measure(frame)
         sensor = measured.sensor
         if sensor is None:
@@ -250,12 +258,18 @@ def text_differences(recording: Recording, result: ReplayResult) -> int:
                for x, y in zip(mp.split(","), host.split(",")))
 
 
-def replay(profile: Profile, frames: Sequence[np.ndarray], **kw: Any
+def replay(profile: Profile, frames: Sequence[np.ndarray], *,
+           switches: Mapping[int, str | int] | None = None, **kw: Any
            ) -> tuple[Recording, ReplayResult]:
-    """:func:`record` then :func:`run` on `profile`'s rendered main.py."""
+    """:func:`record` (with `switches`) then :func:`run` on `profile`'s rendered main.py.
+
+    For a switch at frame n, the robot's ``T<id>`` must reach main.py during frame n - 1:
+    pass ``uart_input={s + n - 1: link.select_command(id)}``, s being the snapshots
+    main.py's set-up takes (the first ``uart_writes`` entry's count, less one).
+    """
     from balloon_cli.firmware.mainpy import render_main
 
-    rec = record(profile, frames)
+    rec = record(profile, frames, switches)
     return rec, run(render_main(profile), rec, **kw)
 
 
