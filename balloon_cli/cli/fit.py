@@ -105,7 +105,7 @@ def fit(
     if check_scenes:
         from balloon_cli.colour.fit import frames_colour
         from balloon_cli.colour.samples import read_samples
-        from balloon_cli.scoring.scenes import check_fit
+        from balloon_cli.scoring.scenes import check_fit, weak_scenes
 
         extra = read_samples(background).ab if background else None
         scenes = check_fit(report.profile, frames, boxes,
@@ -113,7 +113,7 @@ def fit(
                                                         background=extra,
                                                         l_ceiling=l_ceiling, **options),
                            label=label, target=target, scene_gap=scene_gap)
-        data["scenes"] = scenes.to_dict()
+        data["scenes"] = {**scenes.to_dict(), "warnings": weak_scenes(scenes)}
     for w in report.warnings:
         console.warn(w.message)
     if as_json:
@@ -166,6 +166,8 @@ def fit(
         print_scenes(scenes, f"the same fit without each scene, scored on the scene left out "
                              f"(stills: reset, 3 steps each; hit = chosen blob centred in a "
                              f"{label} box)")
+        for line in data["scenes"]["warnings"]:
+            console.warn(line)
 
 
 def _need_two_scenes(boxes: Path, scene_gap: int) -> None:

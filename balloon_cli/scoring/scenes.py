@@ -188,5 +188,29 @@ def check_fit(profile: profiles.Profile, source: str | os.PathLike[str],
                                label=label, repeats=repeats)
 
 
-__all__ = ["Recipe", "SceneReport", "SceneScore", "check_fit", "fixed", "group",
-           "leave_one_scene_out", "score_boxes"]
+#: :func:`weak_scenes`: a scene left out whose hit rate is below this is reported.
+WEAK_HIT_RATE = 0.8
+
+
+def weak_scenes(report: SceneReport) -> list[str]:
+    """What a leave-one-scene-out report says about where a calibration will not hold:
+    one line per scene left out with false locks, or a hit rate under
+    :data:`WEAK_HIT_RATE`, with what helps."""
+    out = []
+    for s in report.scenes:
+        held = s.held
+        if held.false_locks:
+            out.append(f"scene {s.scene}: {held.false_locks} false lock"
+                       f"{'s' if held.false_locks != 1 else ''} in its {held.frames} frames "
+                       f"when the fit is made without it: the other scenes do not show what "
+                       f"to reject there; label more frames like it")
+        if s.targets and held.hits < WEAK_HIT_RATE * s.targets:
+            out.append(f"scene {s.scene}: the {report.label} balloon found in {held.hits} of "
+                       f"the {s.targets} frames that have one, when the fit is made without "
+                       f"it: the other scenes do not show how it looks there; label more "
+                       f"frames like it")
+    return out
+
+
+__all__ = ["Recipe", "SceneReport", "SceneScore", "WEAK_HIT_RATE", "check_fit", "fixed",
+           "group", "leave_one_scene_out", "score_boxes", "weak_scenes"]

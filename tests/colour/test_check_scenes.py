@@ -78,7 +78,12 @@ def test_check_scenes_is_leave_one_scene_out_of_this_fit(cli, two_spots, tmp_pat
         return written.with_colour(colour)
 
     want = leave_one_scene_out(by, recipe, name=written.name).to_dict()
+    warnings = got.pop("warnings")
     assert got == want
+    assert warnings == [f"scene {s}: the green balloon found in 0 of the 4 frames that have "
+                        f"one, when the fit is made without it: the other scenes do not show "
+                        f"how it looks there; label more frames like it"
+                        for s in ("0001-0004", "0041-0044")]
     # the spots differ: the fit finds every disc of the frames it was made from, but a fit
     # made at one spot finds none at the other, which is what the check is there to show
     from balloon_cli.scoring.stills import score_stills
@@ -106,6 +111,7 @@ def test_check_scenes_text_report_and_refusals(cli, two_spots, stills, tmp_path,
     assert r.exit_code == 0, r.stderr
     assert "the same fit without each scene" in r.stdout
     assert "0041-0044" in r.stdout and "all scenes" in r.stdout and "hit rate" in r.stdout
+    assert r.stderr.count("balloon: warning: scene 00") == 2
     # one scene: nothing to leave out; said before anything is written
     one_frames, one_boxes = stills
     r = cli("fit", "--frames", one_frames, "--boxes", one_boxes, "--check-scenes", "-o", "one")
@@ -137,3 +143,5 @@ def test_check_scenes_on_the_real_frames_is_the_recipes_numbers(cli, shared_data
     assert {s["scene"]: (s["held"]["hits"], s["held"]["false_locks"], s["held"]["misses"])
             for s in got["scenes"]} == {"0001-0035": (5, 3, 10), "0071-0088": (0, 1, 0),
                                         "0121-0165": (23, 1, 12)}
+    # every scene has false locks, and purple is found in under 80 % of the frames of two
+    assert len(got["warnings"]) == 5
