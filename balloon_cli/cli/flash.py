@@ -166,15 +166,20 @@ def monitor(
         else:
             where = "searching"
         blob = "" if f is None or f.box is None else f"  blob {f.box[2]}x{f.box[3]}"
-        return (f"frame {f.n if f else '–'}  {rate} fps  {where}{blob}  "
+        names = stats.header.get("targets") if stats.header else None
+        target = ""
+        if isinstance(names, list) and len(names) > 1 and isinstance(stats.target, int) \
+                and 0 <= stats.target < len(names):
+            target = f"target {names[stats.target]}  "
+        return (f"frame {f.n if f else '–'}  {rate} fps  {target}{where}{blob}  "
                 f"| {stats.frames} frames, {stats.garbled} garbled, "
                 f"{stats.reconnects} reconnects")
 
     live_ok = not as_json and console.err.is_terminal  # one redrawn line on a terminal
 
     def on_frame(frame, stats) -> None:
-        if as_json:
-            emit({"type": "frame", **frame.to_dict()})
+        if as_json:  # the target: the header's, then each BALLOON-TARGET line's
+            emit({"type": "frame", **frame.to_dict(), "target": stats.target})
         elif live_ok:
             live.update(escape(status(stats)), refresh=True)
         elif stats.frames % 10 == 0:  # a log, not a redrawn line, when stderr is a pipe

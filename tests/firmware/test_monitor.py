@@ -185,7 +185,7 @@ def test_cli_monitor_json_lines(cli, tmp_path, disc_mp4, reference):
     assert len(frames) == 5 and objects[-1]["type"] == "summary"
     assert objects[-1]["frames"] == 5 and objects[-1]["stopped"] == "frames"
     for o in frames:
-        assert o == {"type": "frame", **reference[o["n"]].to_dict()}
+        assert o == {"type": "frame", **reference[o["n"]].to_dict(), "target": 0}
 
 
 def test_cli_monitor_summary_line(cli, tmp_path, disc_mp4):

@@ -181,6 +181,28 @@ def test_a_noisy_wire_resyncs_and_counts(two_colour_pngs):
     assert len({p.frame for p in got}) == len(got)
 
 
+def test_usb_monitor_says_which_target_each_frame_is_for(cli, two_colour_pngs):
+    """The USB line does not carry the target: the monitor follows the header's, then each
+    BALLOON-TARGET line's, into every --json frame object (and the live status). Joining a
+    running camera, it does not know the target until the first of those: null."""
+    profile = two_targets()
+    uid = "3E0031001951333032390034"
+    flash(profile, port=f"emu://nicla?video={two_colour_pngs}&fps={FPS:g}&keep=1&uid={uid}")
+    with serial.serial_for_url(f"emu://nicla?serial={uid}&bus=uart", baudrate=115200,
+                               timeout=0.2) as robot:
+        robot.write(link.select_command(1))
+    r = cli("monitor", "--port", f"emu://nicla?serial={uid}", "--frames", "8", "--json")
+    assert r.exit_code == 0, r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines()]
+    switch = [x for x in rows if x["type"] == "text" and x["text"].startswith("BALLOON-TARGET")]
+    assert len(switch) == 1
+    first = int(switch[0]["text"].split("'frame': ")[1].split(",")[0])
+    frames = [x for x in rows if x["type"] == "frame"]
+    assert len(frames) == 8 and any(f["n"] < first for f in frames)
+    assert all(f["target"] == (1 if f["n"] >= first else None) for f in frames)
+    assert rows[-1]["type"] == "summary" and rows[-1]["target"] == 1
+
+
 def test_monitor_uart_cli(cli, two_colour_pngs):
     profile = two_targets()
     uid = "3E0031001951333032390033"
