@@ -116,6 +116,11 @@ def fit(
         data["scenes"] = {**scenes.to_dict(), "warnings": weak_scenes(scenes)}
     for w in report.warnings:
         console.warn(w.message)
+    if report.previous_l_mean_max and not data["l_mean_max"]:
+        console.warn(f"the colour model this fit replaced had an L ceiling (l_mean_max = "
+                     f"{report.previous_l_mean_max}); the new one has none: fit one with "
+                     f"--frames --boxes --l-ceiling, or set it with balloon profile set "
+                     f"{report.profile_path} colour.l_mean_max=N")
     if as_json:
         console.out.print_json(json.dumps(data))
         return

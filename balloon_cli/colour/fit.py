@@ -62,6 +62,8 @@ class FitReport:
     warnings: tuple[FitWarning, ...] = ()
     frames: int | None = None
     target: str | None = None
+    #: the replaced colour model's ``l_mean_max`` (0 when it had none, or it is new).
+    previous_l_mean_max: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
@@ -397,6 +399,9 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
         base = existing.renamed(name) if name else existing
     else:
         base = profiles.Profile.new(name or path.stem)
+    previous = 0
+    if base.targets and (target is None or target in base.target_names):
+        previous = base.require_colour(target).l_mean_max
     got = gather(paths, base, background=background, frames=frames, boxes=boxes, label=label,
                  holdout_every=holdout_every, l_ceiling=l_ceiling)
 
@@ -448,7 +453,8 @@ def fit_files(paths: Sequence[str | os.PathLike[str]], *, output: str | None = N
                      samples=samples, threshold=threshold, pass_share=share, plot_path=plot_path,
                      mixture=fitted.mixture, background_samples=0 if bg_ab is None else
                      int(bg_ab.shape[0]), background_pass_share=bg_share,
-                     warnings=warnings, frames=got.frames, target=target)
+                     warnings=warnings, frames=got.frames, target=target,
+                     previous_l_mean_max=previous)
 
 
 def _pair(v: Any) -> tuple[float, float]:

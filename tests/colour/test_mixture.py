@@ -314,6 +314,13 @@ def test_cli_fit_l_ceiling_from_the_boxes(cli, stills, tmp_path, monkeypatch):
     r = cli("fit", tmp_path / "green.csv", "--l-ceiling", "-o", "other")
     assert r.exit_code == 1 and "--l-ceiling needs labelled frames" in r.stderr
     assert not (tmp_path / "profiles" / "other.toml").exists()
+    # a refit without it replaces the colour model, ceiling and all: said, not silent
+    r = cli("fit", tmp_path / "green.csv", "-o", "green")
+    assert r.exit_code == 0, r.stderr
+    assert P.load(tmp_path / "profiles" / "green.toml").colour.l_mean_max == 0
+    assert f"had an L ceiling (l_mean_max = {want}); the new one has none" in r.stderr
+    r = cli("fit", tmp_path / "green.csv", "-o", "green")
+    assert r.exit_code == 0 and "L ceiling" not in r.stderr
 
 
 # ------------------------------------------------------------------------- on the camera
