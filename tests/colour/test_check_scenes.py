@@ -93,6 +93,35 @@ def test_check_scenes_is_leave_one_scene_out_of_this_fit(cli, two_spots, tmp_pat
     assert _pooled(got) == (0, 0, 8)
 
 
+def test_check_scenes_scores_the_target_it_fits(cli, two_spots, tmp_path, monkeypatch):
+    """In a profile of several targets, --target T: the check scores T (made active in each
+    fold), not the profile's active target."""
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = two_spots
+    grey = tmp_path / "grey.csv"    # a first target that matches the grey background
+    write_csv(grey, np.random.default_rng(5).normal(0, 1, (300, 2)).round())
+    assert cli("fit", grey, "-o", tmp_path / "two.toml").exit_code == 0
+    r = cli("fit", "--frames", frames, "--boxes", boxes, "--target", "disc",
+            "--check-scenes", "-o", tmp_path / "two.toml", "--json")
+    assert r.exit_code == 0, r.stderr
+    written = P.load(tmp_path / "two.toml")
+    assert written.target_names == ("two", "disc") and written.active_name == "two"
+    table = load_boxes(boxes)
+    stills = load_frames(frames, table)
+    by = group(stills, {k: s for s, ks in scenes(table).items() for k in ks})
+
+    def recipe(others):
+        colour = frames_colour(others, written, background_weight=1.0)
+        return written.with_colour(colour, "disc").with_active("disc")
+
+    got = json.loads(r.stdout)["scenes"]
+    got.pop("warnings")
+    assert got == leave_one_scene_out(by, recipe, name=written.name).to_dict()
+    # the active target, the grey one, would have been another story
+    grey_scores = leave_one_scene_out(by, lambda others: written, name=written.name)
+    assert got != grey_scores.to_dict()
+
+
 def dataclasses_equal(a, b):
     """Colour models equal but for their sources (the check's refits record none)."""
     import dataclasses
