@@ -77,6 +77,7 @@ def test_eval_says_how_to_get_the_kernels_when_pure_python_ran(monkeypatch, caps
 
     lines = []
     monkeypatch.setattr(console, "warn", lines.append)
+    monkeypatch.delenv("BALLOON_NATIVE", raising=False)  # the kernels are wanted
     eval_cli._warn_pure(Report(compiled=True))
     assert lines == []
     eval_cli._warn_pure(Report(compiled=False))
