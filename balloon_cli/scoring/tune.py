@@ -6,7 +6,10 @@ the still rule of :mod:`balloon_cli.scoring.stills`) or videos with a ground-tru
 per-frame on-target / false-lock flags). Search: seeded random search over a box of
 parameters (:data:`PARAMETERS`); trial 0 is the base profile itself. The colour model is
 refitted, per trial, only from the tuning frames' cells; trials are ranked by the objective
-on the tuning frames alone, and held-out frames never take part in the choice.
+on the tuning frames alone, and held-out frames never take part in the choice. A base whose
+colour model was fitted from the same boxes has it refitted so in trial 0 too
+(:attr:`Dataset.refit_base`): else its held-out score, the guard's yardstick, would be
+in-sample.
 
 Two ways to hold frames out (``split``):
 
@@ -124,6 +127,10 @@ class Dataset:
     #: the L ceiling a refitted colour gets: fitted from the tuning frames' boxes when the
     #: base profile's colour has one (``l_mean_max`` > 0), else 0 (off).
     ceiling: int = 0
+    #: True when the base's colour model was fitted from these boxes (a boxes file of the
+    #: dataset is among its sources): then every trial, trial 0 too, refits it from the
+    #: tuning frames only, or its score on held-out frames would be in-sample.
+    refit_base: bool = False
 
     def scene_names(self) -> list[str]:
         """Every scene, in the order first seen (stills, then videos)."""
@@ -182,9 +189,11 @@ def load_dataset(sources: Sequence[str | os.PathLike[str]],
                      list(truths) * len(sources)))
     still_pairs = [(s_, t_) for s_, t_ in pairs if is_boxes_file(t_)]
     stills, videos = [], []
+    boxes_sha: set[str] = set()
     for src, truth in pairs:
         if is_boxes_file(truth):
             table = load_boxes(truth)
+            boxes_sha.add(table.sha256)
             frames = load_frames(src, table)
             groups = scenes(table, scene_gap)
             prefix = f"{Path(os.fspath(src)).name}:" if len(still_pairs) > 1 else ""
@@ -201,8 +210,10 @@ def load_dataset(sources: Sequence[str | os.PathLike[str]],
                                    "train" if split == "scene" else "blocks"))
     tuning = [f for st in stills for f in st.train]
     pos, bg = _cells(tuning, base, label)
+    refit_base = bool(stills) and any(src.sha256 in boxes_sha
+                                      for src in base.require_colour().sources)
     return Dataset(base, tuple(stills), tuple(videos), pos, bg, label, repeats, holdout_every,
-                   objective, seed, split, _ceiling(tuning, base, label))
+                   objective, seed, split, _ceiling(tuning, base, label), refit_base)
 
 
 def fold(data: Dataset, scene: str) -> Dataset:
@@ -289,8 +300,10 @@ def _background(ab: np.ndarray, seed: int) -> Any:
 
 def trial_profile(data: Dataset, point: dict[str, float]) -> profiles.Profile:
     """The base profile with `point` applied; the colour model is refitted from the tuning
-    frames' cells when the point names ``components``, ``epsilon`` or ``bg_weight`` and the
-    dataset has still frames (with the tuning frames' L ceiling, :attr:`Dataset.ceiling`)."""
+    frames' cells (with their L ceiling, :attr:`Dataset.ceiling`) when the dataset has still
+    frames and the point names ``components``, ``epsilon`` or ``bg_weight``, or the base's
+    model was fitted from these boxes (:attr:`Dataset.refit_base`: then always, with the
+    base's own values for what the point does not set)."""
     from balloon_cli.colour.mixture import mixture_colour, with_background_weight
 
     base = data.base
@@ -300,7 +313,7 @@ def trial_profile(data: Dataset, point: dict[str, float]) -> profiles.Profile:
         hi = det_changes.get("aspect_max", base.detector.aspect_max)
         det_changes["aspect_min"], det_changes["aspect_max"] = min(lo, hi), max(lo, hi)
     colour = base.require_colour()
-    refit = {"components", "epsilon", "bg_weight"} & set(point)
+    refit = bool({"components", "epsilon", "bg_weight"} & set(point)) or data.refit_base
     if refit and data.positive.shape[0] >= 3:
         k = int(point.get("components", max(1, len(colour.components))))
         eps = float(point.get("epsilon", colour.epsilon))
@@ -313,7 +326,7 @@ def trial_profile(data: Dataset, point: dict[str, float]) -> profiles.Profile:
         colour = dataclasses.replace(
             mixture_colour(data.positive, _mixture(data.positive, k, data.seed),
                            epsilon=eps, background=bg), l_mean_max=data.ceiling)
-    elif refit:  # no frames to refit from: apply what applies to the existing model
+    elif refit and not data.refit_base:  # no frames to refit from: what applies
         if "epsilon" in point:
             colour = dataclasses.replace(colour, epsilon=float(point["epsilon"]))
         if "bg_weight" in point:

@@ -251,6 +251,39 @@ def test_a_refitted_colour_gets_the_folds_own_l_ceiling(two_scenes, base):
     assert tune.trial_profile(plain, {"epsilon": 1.0}).require_colour().l_mean_max == 0
 
 
+def test_a_base_fitted_from_these_boxes_is_refitted_per_fold_too(cli, two_scenes, base,
+                                                                  tmp_path, monkeypatch):
+    """A base whose colour was fitted from the very boxes being tuned on (its sources hold
+    the boxes file's sha256): trial 0 refits it from the tuning scenes as every trial does,
+    so its held-out score is out of sample, and equals `fit --check-scenes` of that fit. A
+    base fitted elsewhere (no such source) is scored as it is."""
+    import json
+
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = two_scenes
+    r = cli("fit", "--frames", frames, "--boxes", boxes, "--background-weight", "2",
+            "--check-scenes", "-o", "fitted", "--json")
+    assert r.exit_code == 0, r.stderr
+    checked = json.loads(r.stdout)["scenes"]
+    fitted = P.load(tmp_path / "profiles" / "fitted.toml")
+    data = tune.load_dataset([frames], [boxes], fitted, split="scene")
+    assert data.refit_base
+    report = tune.tune([frames], [boxes], fitted, space=["sensitivity=1:4"], trials=2,
+                       workers=1, seed=3)
+    for fold, want in zip(report.folds, checked["scenes"]):
+        held = fold.base.held
+        assert fold.scene == want["scene"]
+        assert (held.hits, held.false_locks, held.misses) == (
+            want["held"]["hits"], want["held"]["false_locks"], want["held"]["misses"])
+        d = tune.fold(data, fold.scene)
+        assert tune.trial_profile(d, {}).require_colour() != fitted.require_colour()
+    # the hand-made base of the other tests was fitted from no boxes: kept as it is
+    other = tune.load_dataset([frames], [boxes], base, split="scene")
+    assert not other.refit_base
+    assert tune.trial_profile(tune.fold(other, "0001-0003"), {}).require_colour() == \
+        base.require_colour()
+
+
 def test_scene_split_needs_two_scenes(stills, base):
     frames, boxes = stills
     with pytest.raises(tune.TuneError, match="--split scene needs at least two scenes; the "
