@@ -154,6 +154,20 @@ def area_shrink(const uint8_t[:, :, ::1] src, uint8_t[:, :, ::1] dst,
         return
     if dst.shape[2] != cn or xo.shape[0] != dw + 1:
         raise ValueError("area_shrink: the channels or the x table do not match")
+    # The loops below index without bounds checks: the tables must point inside the frames.
+    for j in range(dw):
+        if not 0 <= xo[j] <= xo[j + 1] <= xs.shape[0] or xo[dw] > xa.shape[0]:
+            raise ValueError("area_shrink: the x table's offsets are out of order")
+    for j in range(xs.shape[0]):
+        if not 0 <= xs[j] <= (sw - 1) * cn:
+            raise ValueError("area_shrink: an x table entry is outside the frame")
+    if ys.shape[0] != ny or ya.shape[0] != ny:
+        raise ValueError("area_shrink: the y table's columns differ in length")
+    for j in range(ny):
+        if not (0 <= ys[j] < src.shape[0] and 0 <= yd[j] < dst.shape[0]) or \
+                (j and yd[j] < yd[j - 1]):
+            raise ValueError("area_shrink: a y table entry is outside the frames or out of "
+                             "order")
     sums = <float*> malloc((3 * width + 2 + sw * cn + 1) * sizeof(float))
     if sums == NULL:
         raise MemoryError()

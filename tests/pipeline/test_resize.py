@@ -132,3 +132,26 @@ def test_detector_on_resized_frames_is_the_same_compiled_or_pure():
         np.testing.assert_array_equal(a.cells, b.cells)
         detected += a.detected
     assert detected > 10
+
+
+@needs_resize
+def test_the_kernel_refuses_tables_that_point_outside_the_frames():
+    """It indexes without bounds checks, so it checks its tables first: a ValueError, never
+    a read or write outside the arrays."""
+    kernel = native("resize")
+    src = np.zeros((240, 320, 3), np.uint8)
+    dst = np.empty((160, 240, 3), np.uint8)
+    xo, xs, xa = resize._row_table(320, 240, 3)
+    yd, ys, ya = area_table(240, 160)
+    kernel.area_shrink(src, dst, xo, xs, xa, yd, ys, ya)   # the right tables: fine
+    far = xs.copy()
+    far[-1] = 320 * 3
+    late = ys.copy()
+    late[-1] = 240
+    low = yd.copy()
+    low[5] = 0
+    for bad in ((xo, far, xa, yd, ys, ya), (xo, xs, xa, yd, late, ya),
+                (xo, xs, xa, low, ys, ya), (xo[:-1], xs, xa, yd, ys, ya),
+                (xo, xs, xa, yd, ys[:-1], ya)):
+        with pytest.raises(ValueError, match="area_shrink"):
+            kernel.area_shrink(src, dst, *bad)
