@@ -380,6 +380,10 @@ def box_l_stats(frame, int x, int y, int w, int h, const int8_t[::1] l_table):
     cdef const uint8_t* p0
     cdef Py_ssize_t stride, bpp
     cdef int m, mean
+    if not (x >= 0 and y >= 0 and w > 0 and h > 0 and x + w <= frame.shape[1]
+            and y + h <= frame.shape[0]):
+        raise ValueError(f"box_l_stats: box {(x, y, w, h)} is empty or not inside the "
+                         f"{frame.shape[1]}x{frame.shape[0]} frame")
     if frame.ndim == 3:
         bgr = frame
         if bgr.strides[1] != 3 or bgr.strides[2] != 1:

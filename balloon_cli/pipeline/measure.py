@@ -20,7 +20,8 @@ from balloon_cli._native import native as _native
 from balloon_cli.errors import VideoError
 from balloon_cli.imlib.blobs import Blob, at_least, plain_blob, find_blobs
 from balloon_cli.imlib.lab import l_table
-from balloon_cli.imlib.stats import ab_grid_means_lists, changed_cells_means, histogram_mean
+from balloon_cli.imlib.stats import (ab_grid_means_lists, changed_cells_means, clip_roi,
+                                     histogram_mean)
 from balloon_cli.pipeline.resize import area_resize
 
 #: A blob as the portable decisions see it: (x, y, w, h, cx, cy, solidity, elongation).
@@ -120,6 +121,7 @@ def box_l_stats(frame: NDArray[Any], box: Sequence[int], board: str = "nicla", *
             and frame.strides[-1] == frame.itemsize:
         l_max, l_mean = kernel.box_l_stats(frame, x, y, w, h, l_table(board))
         return int(l_max), int(l_mean)
+    x, y, w, h = clip_roi(frame.shape, (x, y, w, h))   # as the firmware clips an ROI
     crop = frame[y:y + h, x:x + w]
     rgb565 = crop if crop.ndim == 2 else bgr_to_rgb565(crop)
     values = l_table(board)[rgb565].reshape(-1)

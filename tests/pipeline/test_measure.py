@@ -327,3 +327,23 @@ def test_box_l_stats_are_the_firmwares_l_max_and_l_mean(native_on):
                 x, y, w, h = box
                 inexact += want.l_mean != int(np.floor(lab[y:y + h, x:x + w, 0].mean()))
     assert inexact > 0  # the float32 mean differed from the exact one somewhere: checked
+
+
+def test_the_box_kernel_refuses_a_box_outside_the_frame():
+    kernel = native("means")
+    if kernel is None:
+        pytest.skip("balloon_cli._native.means is not built, is stale, or BALLOON_NATIVE=0")
+    from balloon_cli.imlib.lab import l_table
+
+    frame = np.zeros((160, 240, 3), np.uint8)
+    assert kernel.box_l_stats(frame, 230, 150, 10, 10, l_table("nicla")) == (0, 0)
+    for box in ((231, 150, 10, 10), (-1, 0, 5, 5), (0, 0, 0, 5), (0, 155, 5, 6)):
+        with pytest.raises(ValueError, match="box_l_stats"):
+            kernel.box_l_stats(frame, *box, l_table("nicla"))
+    # the host function reads such boxes as the firmware clips them, without the kernel
+    frame[150:, 231:] = 255
+    frame[:5, :4] = (40, 200, 90)
+    lab = rgb565_to_lab(bgr888_to_rgb565(frame))
+    for box in ((231, 150, 10, 10), (-1, -1, 5, 6)):
+        want = statistics(lab, box)   # imlib clips the ROI as the firmware does
+        assert box_l_stats(frame, box) == (want.l_max, want.l_mean) != (0, 0)
