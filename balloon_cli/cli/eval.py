@@ -175,15 +175,21 @@ def _check_outputs(video: str, profile: str, truth: Path | None, csv_path: Path 
 
 def _stills(video: str, boxes: Path, profile: str, label: str, scene_gap: int,
             as_json: bool, target: str | None = None) -> None:
-    from balloon_cli.scoring.scenes import score_boxes
+    from balloon_cli.scoring.scenes import fitted_on, score_boxes
+    from balloon_cli.truth.boxes import load_boxes
 
     from balloon_cli import profile as profiles
 
     prof = profiles.load_named(profile)
-    report = score_boxes(video, boxes, prof if target is None else prof.with_active(target),
-                         label=label, scene_gap=scene_gap)
+    scored = prof if target is None else prof.with_active(target)
+    report = score_boxes(video, boxes, scored, label=label, scene_gap=scene_gap)
+    in_sample = fitted_on(scored.require_colour(), load_boxes(boxes).sha256)
+    if in_sample:
+        console.warn(f"{report.name}'s colour model was fitted from {boxes}: these scores are "
+                     f"on the frames it was made from, not a test of other spots (balloon fit "
+                     f"--frames ... --boxes {boxes} --check-scenes leaves each scene out)")
     if as_json:
-        console.out.print_json(json.dumps(report.to_dict()))
+        console.out.print_json(json.dumps({**report.to_dict(), "in_sample": in_sample}))
         return
     print_scenes(report, f"balloon eval (profile {report.name}): '{label}' stills by scene "
                          f"(reset, 3 steps each; hit = chosen blob centred in a {label} box)")

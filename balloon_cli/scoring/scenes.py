@@ -188,6 +188,14 @@ def check_fit(profile: profiles.Profile, source: str | os.PathLike[str],
                                label=label, repeats=repeats)
 
 
+def fitted_on(colour: profiles.Colour, boxes_sha256: str) -> bool:
+    """True when `colour` was fitted from the boxes file with this sha256 (``balloon fit
+    --frames --boxes`` records it among the model's and the background's sources): scores on
+    those frames are then in-sample, not a test of how the profile does elsewhere."""
+    sources = colour.sources + (colour.background.sources if colour.background else ())
+    return any(src.sha256 == boxes_sha256 for src in sources)
+
+
 #: :func:`weak_scenes`: a scene left out whose hit rate is below this is reported.
 WEAK_HIT_RATE = 0.8
 
@@ -212,5 +220,5 @@ def weak_scenes(report: SceneReport) -> list[str]:
     return out
 
 
-__all__ = ["Recipe", "SceneReport", "SceneScore", "WEAK_HIT_RATE", "check_fit", "fixed",
-           "group", "leave_one_scene_out", "score_boxes", "weak_scenes"]
+__all__ = ["Recipe", "SceneReport", "SceneScore", "WEAK_HIT_RATE", "check_fit", "fitted_on",
+           "fixed", "group", "leave_one_scene_out", "score_boxes", "weak_scenes"]

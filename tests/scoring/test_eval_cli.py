@@ -164,6 +164,7 @@ def test_eval_scores_labelled_stills_per_scene(cli, stills, tmp_path):
     r = cli("eval", renamed, "--profile", tmp_path / "good.toml", "--truth", truth, "--json")
     assert r.exit_code == 0, r.stderr
     got = json.loads(r.stdout)
+    assert got["in_sample"] is False and "warning" not in r.stderr   # fitted elsewhere
     assert [s["scene"] for s in got["scenes"]] == ["0001-0003", "0040-0042"]
     assert got["pooled"] == {"frames": 6, "targets": 6, "hits": 6, "false_locks": 0,
                              "misses": 0, "hit_rate": 1.0}
@@ -175,3 +176,21 @@ def test_eval_scores_labelled_stills_per_scene(cli, stills, tmp_path):
     r = cli("eval", renamed, "--profile", tmp_path / "good.toml", "--truth", truth, "--out",
             tmp_path / "a.mp4")
     assert r.exit_code == 2 and "--out does not apply to still frames" in r.stderr
+
+
+def test_eval_of_stills_says_when_the_profile_was_fitted_on_them(cli, stills, tmp_path,
+                                                                  monkeypatch):
+    """A profile fitted from these very boxes: the scores are in-sample, and eval says so
+    (and where the honest number comes from)."""
+    monkeypatch.chdir(tmp_path)
+    frames, boxes = stills
+    assert cli("fit", "--frames", frames, "--boxes", boxes, "-o", "made").exit_code == 0
+    r = cli("eval", frames, "--profile", "made", "--truth", boxes, "--json")
+    assert r.exit_code == 0, r.stderr
+    assert json.loads(r.stdout)["in_sample"] is True
+    assert "colour model was fitted from" in r.stderr and "--check-scenes" in r.stderr
+    # the same boxes under another name are the same boxes (the file's sha256 counts)
+    copy = tmp_path / "copy.csv"
+    copy.write_bytes(boxes.read_bytes())
+    r = cli("eval", frames, "--profile", "made", "--truth", copy, "--json")
+    assert json.loads(r.stdout)["in_sample"] is True
