@@ -863,7 +863,6 @@ def run():
     area_min = p["area_threshold"]
     merge = p["merge"]
     margin = p["margin"]
-    check_box = p["highlight_min"] > 0 or p["l_mean_max"] > 0
     rois = [[(c * cw, r * ch, cw, ch) for c in range(cols)] for r in range(rows)]
     on = [(127, 255)]
     mask = image.Image(p["width"], p["height"], image.GRAYSCALE)
@@ -915,7 +914,7 @@ def run():
         # decide: the same code as balloon eval; the second stage reads the L maximum and
         # mean of a candidate's box from this frame (before the overlays are drawn on it)
         highlight = None
-        if check_box:
+        if p["highlight_min"] > 0 or p["l_mean_max"] > 0:   # the active target's
             def highlight(box):
                 s = img.get_statistics(roi=(box[0], box[1], box[2], box[3]))
                 return (s.l_max(), s.l_mean())
@@ -948,7 +947,6 @@ def run():
             if 0 <= chosen < len(TARGETS) and chosen != active:
                 active = chosen
                 p = TARGETS[active]
-                check_box = p["highlight_min"] > 0 or p["l_mean_max"] > 0
                 conf = new_confidence_grid(p)
                 state = kf_new(p)
                 if usb:
