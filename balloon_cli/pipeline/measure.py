@@ -113,15 +113,12 @@ def box_l_stats(frame: NDArray[Any], box: Sequence[int], board: str = "nicla", *
         (the largest L of the box's pixels (0..100), the firmware's float32 histogram mean
         of their L, floored: :func:`balloon_cli.imlib.stats.histogram_mean`).
     """
-    x, y, w, h = (int(v) for v in box[:4])
+    x, y, w, h = clip_roi(frame.shape, box[:4])   # as the firmware clips an ROI
     kernel = _native("means") if native else None
-    if kernel is not None and x >= 0 and y >= 0 and w > 0 and h > 0 \
-            and x + w <= frame.shape[1] and y + h <= frame.shape[0] \
-            and frame.strides[1] == frame.itemsize * (3 if frame.ndim == 3 else 1) \
-            and frame.strides[-1] == frame.itemsize:
+    if kernel is not None and frame.strides[-1] == frame.itemsize \
+            and frame.strides[1] == frame.itemsize * (3 if frame.ndim == 3 else 1):
         l_max, l_mean = kernel.box_l_stats(frame, x, y, w, h, l_table(board))
         return int(l_max), int(l_mean)
-    x, y, w, h = clip_roi(frame.shape, (x, y, w, h))   # as the firmware clips an ROI
     crop = frame[y:y + h, x:x + w]
     rgb565 = crop if crop.ndim == 2 else bgr_to_rgb565(crop)
     values = l_table(board)[rgb565].reshape(-1)
