@@ -44,15 +44,31 @@ def atomic_writer(path: str | os.PathLike[str], mode: str = "w") -> Iterator[IO]
             handle = os.fdopen(fd, "wb")
         with handle:
             yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        if target.exists():
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
+    publish(tmp, target)
+
+
+def publish(tmp: Path, target: str | os.PathLike[str], *, mode: int | None = None) -> None:
+    """Put the finished temporary file `tmp` in place as `target`: fsync it, give it
+    `target`'s permissions (or `mode`; 0o644 for a new file), rename it, fsync the
+    directory. On failure `tmp` is removed, `target` is untouched, and an OSError becomes
+    one OutputError naming `target`."""
+    target = Path(target)
+    try:
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        if mode is None:
             # Keep the permissions of the file we replace.
-            os.chmod(tmp, target.stat().st_mode & 0o7777)
-        else:
-            os.chmod(tmp, 0o644)
+            mode = target.stat().st_mode & 0o7777 if target.exists() else 0o644
+        os.chmod(tmp, mode)
         os.replace(tmp, target)
-        _fsync_dir(directory)
+        _fsync_dir(target.parent if str(target.parent) else Path("."))
     except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()

@@ -589,27 +589,21 @@ def commit_video(tmp: Path, path: Path, frames: int, *,
         OutputError: the file does not play with `frames` frames (`hint` says what to do),
             or cannot be flushed or renamed; `tmp` is removed, `path` untouched.
     """
+    from balloon_cli.fsio import publish
+
     try:
         if not tmp.exists() or tmp.stat().st_size == 0:
             raise VideoError(f"the video encoder wrote nothing for {path}")
         if video_frame_count(tmp) != frames:
             raise OutputError(f"cannot write {path}: the video encoder could not finish it (a "
                               f"full disk?)", hint=hint)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except OSError as exc:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             tmp.unlink()
-        raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
+        if isinstance(exc, OSError):
+            raise OutputError(f"cannot write {path}: {exc.strerror or exc}") from None
         raise
+    publish(tmp, path, mode=0o644)
 
 
 class AnnotatedWriter:
