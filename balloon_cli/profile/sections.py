@@ -92,8 +92,7 @@ class Camera:
     gains: Gains | None = None
 
     def __post_init__(self) -> None:
-        if self.board not in BOARDS:
-            fail("camera.board", self.board, f"must be one of {', '.join(BOARDS)}")
+        _boards.get_board(self.board)   # a ProfileError naming the known boards
         if self.framesize not in FRAMESIZES:
             fail("camera.framesize", self.framesize,
                  "must be one of " + ", ".join(f"{k} ({w}x{h})" for k, (w, h) in
