@@ -50,12 +50,6 @@ def list_(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> 
                            markup=False)
 
 
-def _value_text(value: object) -> str:
-    if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(_value_text(v) for v in value) + "]"
-    return repr(value) if isinstance(value, str) else str(value)
-
-
 @profile_app.command("import")
 def import_(
     script: Path = typer.Argument(..., help="The seed's OpenMV script (detection.py); it is "
@@ -89,8 +83,8 @@ def import_(
     table.add_column("key", no_wrap=True)
     table.add_column("value")
     table.add_column("where", style="dim")
-    for key, (value, where) in result.found.items():
-        table.add_row(escape(key), escape(_value_text(value)), escape(where))
+    for key, found in data["found"].items():   # values as plain lists, as --json has them
+        table.add_row(escape(key), escape(repr(found["value"])), escape(found["where"]))
     console.out.print(table)
     if result.missing:
         console.out.print("not in the script (seed default kept): " + ", ".join(result.missing),
