@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import SimpleNamespace
 
-from balloon_cli._native import PORTABLE, native
+from balloon_cli._native import PORTABLE, fix_hint, native
 
 #: The compiled measuring kernels the detector uses.
 MEASURE_KERNELS = ("means", "cellmask", "blobs_native", "resize")
@@ -38,8 +38,8 @@ def portable_modules(compiled: bool | None = None) -> SimpleNamespace:
     mods = {name.split(".", 1)[1]: native(name) for name in PORTABLE}
     if any(m is None for m in mods.values()):
         if compiled:
-            raise RuntimeError("the compiled portable modules are not built or are stale "
-                               "(run `make native`)")
+            raise RuntimeError(f"the compiled portable modules are not built or are stale "
+                               f"({fix_hint()})")
         return pure
     return SimpleNamespace(**mods, compiled=True)
 
@@ -76,6 +76,6 @@ def choose_kernels(choice: str = "auto") -> Kernels:
         return Kernels(portable_modules(False), native=False)
     kernels = Kernels(portable_modules(True if choice == "compiled" else None), native=True)
     if choice == "compiled" and not kernels.compiled:
-        raise RuntimeError("the compiled measuring kernels are not built or are stale "
-                           "(run `make native`)")
+        raise RuntimeError(f"the compiled measuring kernels are not built or are stale "
+                           f"({fix_hint()})")
     return kernels
