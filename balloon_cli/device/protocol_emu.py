@@ -213,8 +213,7 @@ class Serial(SerialBase):
         self._board, self._owner = board, False
         self._link = board.uart.attach(faults, baudrate=self._baudrate)
         self.is_open = True
-        self._applied_baudrate = None
-        self._reconfigure_port()
+        self._applied_baudrate = self._baudrate   # attach() set it
 
     def close(self) -> None:
         if self.is_open:

@@ -186,7 +186,7 @@ class UartWire:
         the UART is not initialised. Advances the board's virtual clock by the transmit time.
         """
         data = bytes(data)
-        callbacks: list[tuple[DataCallback, bytes]] = []
+        deliver: tuple[DataCallback, bytes] | None = None   # called after the lock
         with self._cv:
             config = self._config
             if config is None:
@@ -199,10 +199,10 @@ class UartWire:
                 delivered = link._arrive(garble(data, config.baudrate,
                                                 link.baudrate or config.baudrate))
                 if delivered is not None:
-                    callbacks.append((link.on_data, delivered))
+                    deliver = (link.on_data, delivered)
             self._cv.notify_all()
-        for callback, chunk in callbacks:
-            callback(chunk)
+        if deliver is not None:
+            deliver[0](deliver[1])
         hardware = getattr(self._board, "hardware", None)
         if hardware is not None and data:
             hardware.clock.advance(config.transmit_ms(len(data)))
