@@ -420,11 +420,10 @@ def _handle_line(line: str, stats: MonitorStats, on_frame: FrameCallback | None,
             on_frame(frame, stats)
         return
     header = parse_header(text)
-    switch = parse_header(text, TARGET_MARKER)
     if header is not None:
         stats.header = header
         stats.target = header.get("target")
-    elif switch is not None:
+    elif (switch := parse_header(text, TARGET_MARKER)) is not None:
         stats.target = switch.get("target")
     elif "F," in text or not text.isprintable():
         stats.garbled += 1  # a frame line hit by noise, or bytes that are not text

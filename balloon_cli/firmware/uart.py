@@ -24,8 +24,9 @@ from balloon_cli.errors import DeviceError, Interrupted
 # SILENT_S: warn when the wire has been silent (or sent no valid frame) this long; the USB
 # monitor's constant (balloon_cli.firmware.monitor), re-exported here.
 from balloon_cli.firmware.monitor import SILENT_S, parse_frame_line, rolling_fps
+from balloon_cli.profile.sections import UART_FORMATS
 
-FORMATS = ("binary", "line")
+FORMATS = UART_FORMATS   # the [output.uart] formats: what main.py can send
 
 
 @dataclass(frozen=True)
