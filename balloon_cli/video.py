@@ -430,40 +430,6 @@ def open_source(path: str | os.PathLike[str], *, start: int = 0, end: int | None
 
 # ----------------------------------------------------------------------------- writer
 
-#: Overlay colours (BGR), as the camera draws them: blob red, cross white, circle yellow.
-CELL_BGR = (0, 200, 0)
-BLOB_BGR = (0, 0, 255)
-CROSS_BGR = (255, 255, 255)
-CIRCLE_BGR = (0, 255, 255)
-
-
-def draw_overlays(frame_bgr: NDArray[np.uint8], result: Any, params: dict[str, Any]
-                  ) -> NDArray[np.uint8]:
-    """Draw a :class:`~balloon_cli.pipeline.FrameResult` on a copy of the frame.
-
-    Confident cells (thin green boxes), the chosen blob (red rectangle), a white
-    cross at the track and a yellow circle of the uncertainty radius.
-
-    Args:
-        frame_bgr: (H, W, 3) uint8 frame at the detector's resolution.
-        result: the frame's result.
-        params: the detector's parameter dict (cell size).
-    """
-    img = frame_bgr.copy()
-    cw, ch = params["cell_w"], params["cell_h"]
-    for r, c in result.filled:
-        x, y = int(c) * cw, int(r) * ch
-        cv2.rectangle(img, (x, y), (x + cw - 1, y + ch - 1), CELL_BGR, 1)
-    if result.blob is not None:
-        b = result.blob
-        cv2.rectangle(img, (b.x, b.y), (b.x + b.w - 1, b.y + b.h - 1), BLOB_BGR, 1)
-    if result.tracking and result.track_x is not None:
-        cx, cy = int(round(result.track_x)), int(round(result.track_y))
-        cv2.drawMarker(img, (cx, cy), CROSS_BGR, cv2.MARKER_CROSS, 11, 1)
-        cv2.circle(img, (cx, cy), max(1, int(round(result.radius))), CIRCLE_BGR, 1)
-    return img
-
-
 #: FourCCs :class:`AnnotatedWriter` tries, in order: H.264 (``avc1`` is its mp4 tag, ``H264``
 #: the name other containers use; plays in browsers and every player), then MPEG-4 Part 2
 #: (``mp4v``, which every OpenCV build writes; VLC, ffmpeg and OpenCV play it, browsers

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 from balloon_cli.errors import VideoError
-from balloon_cli.pipeline.result import ChosenBlob, FrameResult
-from balloon_cli.video import AnnotatedWriter, draw_overlays, open_source
+from balloon_cli.video import AnnotatedWriter, open_source
 
 from .pipeline.synth import write_clip, write_images
 
@@ -155,28 +154,6 @@ def test_bad_selection(tmp_path):
     write_images(tmp_path / "s", range(2))
     with pytest.raises(VideoError, match=r"--start 2 is past the last frame \(2 images"):
         open_source(tmp_path / "s", start=2)
-
-
-def _result(**kw):
-    base = dict(index=0, detected=True, blob=ChosenBlob(100, 50, 30, 20, 115, 60, 500, 9.0),
-                tracking=True, track_x=120.4, track_y=70.6, radius=9.0, filled=((3, 4),),
-                confidence_rows=((0.0,) * 18,) * 12, n_blobs=1)
-    base.update(kw)
-    return FrameResult(**base)
-
-
-def test_overlays_are_drawn():
-    frame = np.zeros((160, 240, 3), np.uint8)
-    img = draw_overlays(frame, _result(), {"cell_w": 13, "cell_h": 13})
-    assert frame.sum() == 0                                      # input untouched
-    assert tuple(img[71, 120]) == (255, 255, 255)                # white cross at the track
-    assert tuple(img[71, 129]) == (0, 255, 255)                  # yellow circle, radius 9
-    assert tuple(img[50, 110]) == (0, 0, 255)                    # red blob box, top edge
-    assert tuple(img[39, 52]) == (0, 200, 0)                     # cell (3, 4) outline
-    none = draw_overlays(frame, _result(detected=False, blob=None, tracking=False,
-                                        track_x=None, track_y=None, radius=None,
-                                        filled=()), {"cell_w": 13, "cell_h": 13})
-    assert none.sum() == 0
 
 
 def test_annotated_writer_writes_on_success_only(tmp_path):
