@@ -99,12 +99,13 @@ class CellsRecorder(CsvRecorder):
                                grid.frame, grid.t_ms, side)
 
 
-def write_cells(recorder: CellsRecorder, frame: ViewFrame, rect: Rect) -> int:
+def write_cells(recorder: CellsRecorder, frame: ViewFrame, rect: Rect
+                ) -> tuple[tuple[int, int], ...]:
     """Append the cells of `frame` inside `rect` to `recorder`: the one step of
     `balloon sample --cells` and of a drag on the `balloon view` page.
 
     Returns:
-        rows written.
+        the (row, col) cells written, one row each.
 
     Raises:
         SampleError: no whole cell is inside `rect` (it is smaller than a cell, or outside
@@ -117,7 +118,8 @@ def write_cells(recorder: CellsRecorder, frame: ViewFrame, rect: Rect) -> int:
                           f"at least {DEFAULT_INSIDE:.0%} inside)",
                           hint=f"make it larger, inside the {frame.header.width}x"
                                f"{frame.header.height} frame")
-    return recorder.write_cells(frame.grid, cells)
+    recorder.write_cells(frame.grid, cells)
+    return cells
 
 
 @dataclass(frozen=True)

@@ -225,10 +225,8 @@ class ViewSession:
             if frame is None:
                 raise SampleError("no frame from the camera yet", hint="wait for the picture")
             recorder = self._recorder(mode)
-            rows = write_cells(recorder, frame, rect)
-            from balloon_cli.firmware.cells import cells_in_rect
-
-            cells = cells_in_rect(rect, frame.header)
+            cells = write_cells(recorder, frame, rect)
+            rows = len(cells)
             self._rows[mode] += rows
             self._taught[mode].extend(frame.grid.ab[r][c] for r, c in cells)
             result = SampleResult(mode, rows, self.csv[mode], frame.grid.frame, cells)
