@@ -228,3 +228,19 @@ def test_property_round_trip_through_a_file(tmp_path_factory, p):
     P.dump(p, path)
     assert P.load(path) == p
     assert dataclasses.asdict(P.load(path)) == dataclasses.asdict(p)
+
+
+def test_renaming_keeps_a_lone_default_target_in_step_with_the_name():
+    """A lone target named after its profile follows a rename; so does one whose profile
+    name is no valid target name (it is called "target"), so the file keeps its plain
+    [colour] table either way."""
+    c = P.Colour(mean=(-20.0, 15.0), covariance=((9.0, 0.0), (0.0, 9.0)))
+    for old, new, want in (("green", "lime", "lime"), ("my profile", "green", "green"),
+                           ("green", "my profile", "target")):
+        p = P.Profile.new(old).with_colour(c).renamed(new)
+        assert p.target_names == (want,), (old, new)
+        assert "targets" not in P.to_dict(p)["colour"]
+        assert P.loads(P.dumps(p)) == p
+    # a target named otherwise is the user's: kept
+    named = P.Profile.new("green").with_colour(c, "purple").renamed("lime")
+    assert named.target_names == ("purple",)

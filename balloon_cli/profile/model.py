@@ -107,11 +107,8 @@ class Profile:
     def renamed(self, name: str) -> Profile:
         """The same profile under another name (a lone target named after it follows)."""
         targets = self.targets
-        if len(targets) == 1 and targets[0].name == self.name:
-            try:
-                targets = (Target(name, targets[0].colour),)
-            except ProfileError:
-                pass  # a profile name that is not a valid target name: keep the target's
+        if len(targets) == 1 and targets[0].name == default_target_name(self.name):
+            targets = (Target(default_target_name(name), targets[0].colour),)
         return dataclasses.replace(self, profile=dataclasses.replace(self.profile, name=name),
                                    targets=targets)
 
